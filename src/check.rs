@@ -1,0 +1,235 @@
+//! The feedback-refinement checker: Theorem 1 tested rather than assumed. For every admissible
+//! (cell, input) pair it samples concrete states of the cell (a grid including the corners, plus
+//! seeded random points), integrates each over one period with a finer RK4 than the abstraction
+//! used, and verifies condition (ii) of Definition 4: every cell related to the concrete successor
+//! (every closed cell containing it) is listed in `Delta2(cell, input)`. A miss is a concrete
+//! counterexample. Sampling can refute soundness, never prove it.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::abstraction::{Abstraction, InputId, Overapproximation};
+use crate::error::{Error, Result};
+use crate::grid::{CellId, Partition};
+use crate::math::{BoxN, Rk4, SplitMix64};
+
+/// How the checker samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckParams {
+    /// Grid points per axis in each cell, including both ends (at least 2, so corners are sampled).
+    pub grid_per_axis: usize,
+    /// Random points per cell in addition to the grid.
+    pub random_per_cell: usize,
+    /// Seed of the random points (each cell derives its own stream, so results do not depend on
+    /// the thread count).
+    pub seed: u64,
+    /// RK4 substeps of the concrete integration over one period.
+    pub substeps: usize,
+    /// How many counterexamples to keep (all violations are counted).
+    pub max_counterexamples: usize,
+}
+
+impl Default for CheckParams {
+    fn default() -> Self {
+        CheckParams {
+            grid_per_axis: 3,
+            random_per_cell: 16,
+            seed: 1,
+            substeps: 200,
+            max_counterexamples: 20,
+        }
+    }
+}
+
+/// A concrete refutation of the refinement relation.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Counterexample {
+    /// The abstract state sampled.
+    pub cell: CellId,
+    /// The input symbol.
+    pub input: InputId,
+    /// Its concrete value.
+    pub u: Vec<f64>,
+    /// The concrete start state (in the closed cell).
+    pub x: Vec<f64>,
+    /// The concrete successor `x(tau, x, u)`.
+    pub successor: Vec<f64>,
+    /// The cells containing the successor that are not listed (empty if it left the domain).
+    pub missing: Vec<CellId>,
+    /// Whether the successor left the domain.
+    pub left_domain: bool,
+    /// The successor cells the abstraction lists.
+    pub listed: Vec<CellId>,
+}
+
+/// The checker's figures.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CheckReport {
+    /// Admissible pairs checked.
+    pub pairs_checked: usize,
+    /// Concrete (point, input) simulations.
+    pub points_checked: usize,
+    /// Simulations whose successor was not covered.
+    pub violations: usize,
+    /// Pairs with at least one violation.
+    pub violating_pairs: usize,
+    /// The first counterexamples, in (cell, input) order.
+    pub counterexamples: Vec<Counterexample>,
+    /// RK4 substeps of the concrete integration.
+    pub substeps: usize,
+    /// Wall-clock seconds.
+    pub check_secs: f64,
+}
+
+/// The sample points of a cell: a grid of `g` points per axis over the closed cell (corners
+/// included), then random points; deterministic per (seed, cell).
+pub fn sample_points(cell_box: &BoxN, cell: CellId, params: &CheckParams) -> Vec<Vec<f64>> {
+    let n = cell_box.dim();
+    let g = params.grid_per_axis.max(2);
+    let mut points = Vec::new();
+    let mut multi = vec![0usize; n];
+    loop {
+        points.push(
+            (0..n)
+                .map(|i| {
+                    let t = multi[i] as f64 / (g - 1) as f64;
+                    if multi[i] == g - 1 {
+                        cell_box.hi[i]
+                    } else {
+                        cell_box.lo[i] + t * (cell_box.hi[i] - cell_box.lo[i])
+                    }
+                })
+                .collect(),
+        );
+        let mut k = n;
+        loop {
+            if k == 0 {
+                break;
+            }
+            k -= 1;
+            multi[k] += 1;
+            if multi[k] < g {
+                break;
+            }
+            multi[k] = 0;
+        }
+        if multi.iter().all(|m| *m == 0) {
+            break;
+        }
+    }
+    let mut rng =
+        SplitMix64::new(params.seed ^ (u64::from(cell.0).wrapping_mul(0x9E37_79B9_7F4A_7C15)));
+    for _ in 0..params.random_per_cell {
+        points.push(
+            (0..n)
+                .map(|i| rng.uniform(cell_box.lo[i], cell_box.hi[i]))
+                .collect(),
+        );
+    }
+    points
+}
+
+/// The cells whose closed box contains `x` (the cells related to `x` under `x ∈ cell`).
+pub fn related_cells(partition: &Partition, x: &[f64]) -> Vec<CellId> {
+    let point = BoxN::new(x.to_vec(), x.to_vec());
+    let mut cells = Vec::new();
+    if let Some(range) = partition.cells_meeting(&point) {
+        partition.for_each_in_range(&range, |id| cells.push(id));
+    }
+    cells
+}
+
+/// Checks the abstraction against sampled concrete trajectories of the (disturbance-free) system.
+pub fn check(
+    over: &Overapproximation<'_>,
+    abstraction: &Abstraction,
+    params: &CheckParams,
+) -> Result<CheckReport> {
+    if params.substeps == 0 {
+        return Err(Error::invalid("substeps", "must be at least 1"));
+    }
+    let start = Instant::now();
+    let partition = over.partition();
+    let inputs = over.inputs();
+    let dynamics = over.dynamics();
+    let tau = over.params().tau_secs;
+    let dim = partition.dim();
+    type CellOutcome = (usize, usize, usize, usize, Vec<Counterexample>);
+    let per_cell: Vec<CellOutcome> = (0..partition.n_cells() as u32)
+        .into_par_iter()
+        .map_init(
+            || Rk4::new(dim),
+            |rk4, c| {
+                let cell_id = CellId(c);
+                let cell = partition.cell(cell_id);
+                let points = sample_points(&cell.bounds(), cell_id, params);
+                let (mut pairs, mut sims, mut violations, mut bad_pairs) = (0, 0, 0, 0);
+                let mut examples = Vec::new();
+                for input in inputs.input_ids() {
+                    let listed = abstraction.post(cell_id, input);
+                    if listed.is_empty() {
+                        continue;
+                    }
+                    pairs += 1;
+                    let u = inputs.input(input);
+                    let mut pair_bad = false;
+                    for x in &points {
+                        sims += 1;
+                        let mut y = x.clone();
+                        rk4.integrate(|x, dx| dynamics.rhs(x, u, dx), &mut y, tau, params.substeps);
+                        let related = related_cells(partition, &y);
+                        let missing: Vec<CellId> = related
+                            .iter()
+                            .copied()
+                            .filter(|s| listed.binary_search(s).is_err())
+                            .collect();
+                        if related.is_empty() || !missing.is_empty() {
+                            violations += 1;
+                            pair_bad = true;
+                            if examples.len() < params.max_counterexamples {
+                                examples.push(Counterexample {
+                                    cell: cell_id,
+                                    input,
+                                    u: u.to_vec(),
+                                    x: x.clone(),
+                                    successor: y,
+                                    missing,
+                                    left_domain: related.is_empty(),
+                                    listed: listed.to_vec(),
+                                });
+                            }
+                        }
+                    }
+                    if pair_bad {
+                        bad_pairs += 1;
+                    }
+                }
+                (pairs, sims, violations, bad_pairs, examples)
+            },
+        )
+        .collect();
+    let mut report = CheckReport {
+        pairs_checked: 0,
+        points_checked: 0,
+        violations: 0,
+        violating_pairs: 0,
+        counterexamples: Vec::new(),
+        substeps: params.substeps,
+        check_secs: 0.0,
+    };
+    for (pairs, sims, violations, bad_pairs, examples) in per_cell {
+        report.pairs_checked += pairs;
+        report.points_checked += sims;
+        report.violations += violations;
+        report.violating_pairs += bad_pairs;
+        let room = params
+            .max_counterexamples
+            .saturating_sub(report.counterexamples.len());
+        report
+            .counterexamples
+            .extend(examples.into_iter().take(room));
+    }
+    report.check_secs = start.elapsed().as_secs_f64();
+    Ok(report)
+}

@@ -1,0 +1,166 @@
+//! Systems `x' = f(x, u)` with what a sound abstraction needs from them: the vector field and a
+//! growth-bound matrix. Built in: the robotic arm of the paper's Section 6 (eq. (18)–(19)). A user
+//! of the library implements [`Dynamics`] for their own system. Knows nothing about cells.
+
+use nalgebra::DMatrix;
+
+use crate::math::{BoxN, SplitMix64};
+
+/// A continuous-time control system `x' = f(x, u)`, `x ∈ R^n`, `u ∈ R^m`.
+pub trait Dynamics: Send + Sync {
+    /// A short name, used in exports and reports.
+    fn name(&self) -> &str;
+
+    /// State dimension n.
+    fn state_dim(&self) -> usize;
+
+    /// Input dimension m.
+    fn input_dim(&self) -> usize;
+
+    /// Writes `f(x, u)` into `dx`.
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]);
+
+    /// A Metzler matrix `L(u)` with `L_ii >= ∂f_i/∂x_i` and `L_ij >= |∂f_i/∂x_j|` (i ≠ j) on a
+    /// convex set containing every solution over one sampling period that starts in the domain
+    /// (Reissig, Weber & Rungger 2017, Thm. VIII.5). The growth bound is then
+    /// `r(tau) = e^{L tau} r0 + ∫_0^tau e^{L s} w ds`.
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64>;
+
+    /// The system's parameters, by name, for exports and reports.
+    fn parameters(&self) -> Vec<(String, f64)>;
+}
+
+/// The robotic arm (pendulum) of Section 6: `x1' = x2`, `x2' = -m sin x1 - l x2 + u`, with `x1`
+/// the joint angle in rad (0 hanging down), `x2` the angular velocity in rad/s, `u` the input
+/// torque divided by the inertia about the pivot (rad/s^2), `m` the gravity coefficient
+/// (1/s^2) and `l` the viscous damping coefficient (1/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arm {
+    /// Gravity coefficient `m = m_link g L_c / I_pivot`, 1/s^2.
+    pub m: f64,
+    /// Damping coefficient `l = b / I_pivot`, 1/s.
+    pub l: f64,
+}
+
+impl Arm {
+    /// The paper's arm, `m = 1.96`, `l = 1.5`.
+    pub const PAPER: Arm = Arm { m: 1.96, l: 1.5 };
+}
+
+impl Dynamics for Arm {
+    fn name(&self) -> &str {
+        "arm"
+    }
+
+    fn state_dim(&self) -> usize {
+        2
+    }
+
+    fn input_dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        dx[0] = x[1];
+        dx[1] = -self.m * x[0].sin() - self.l * x[1] + u[0];
+    }
+
+    /// `L_M = [[0, 1], [m, -l]]`: `|∂f2/∂x1| = m |cos x1| <= m` holds globally, so no a priori
+    /// enclosure is needed (THEORY.md 7.7).
+    fn growth_matrix(&self, _u: &[f64]) -> DMatrix<f64> {
+        DMatrix::from_row_slice(2, 2, &[0.0, 1.0, self.m.abs(), -self.l])
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        vec![("m".into(), self.m), ("l".into(), self.l)]
+    }
+}
+
+/// The largest amount by which a sampled finite-difference Jacobian exceeds the declared Metzler
+/// bound (diagonal signed, off-diagonal absolute), over `samples` random points of `region` and
+/// the given inputs. Zero (up to finite-difference noise) means the bound held at every sample.
+/// A test aid for user systems, not a proof.
+pub fn metzler_bound_excess(
+    dynamics: &dyn Dynamics,
+    region: &BoxN,
+    inputs: &[Vec<f64>],
+    samples: usize,
+    seed: u64,
+) -> f64 {
+    let n = dynamics.state_dim();
+    let mut rng = SplitMix64::new(seed);
+    let mut worst = f64::NEG_INFINITY;
+    let (mut f_plus, mut f_minus) = (vec![0.0; n], vec![0.0; n]);
+    for u in inputs {
+        let bound = dynamics.growth_matrix(u);
+        for _ in 0..samples {
+            let x: Vec<f64> = (0..n)
+                .map(|i| rng.uniform(region.lo[i], region.hi[i]))
+                .collect();
+            for j in 0..n {
+                let h = 1e-6 * x[j].abs().max(1.0);
+                let mut xp = x.clone();
+                let mut xm = x.clone();
+                xp[j] += h;
+                xm[j] -= h;
+                dynamics.rhs(&xp, u, &mut f_plus);
+                dynamics.rhs(&xm, u, &mut f_minus);
+                for i in 0..n {
+                    let derivative = (f_plus[i] - f_minus[i]) / (2.0 * h);
+                    let required = if i == j { derivative } else { derivative.abs() };
+                    worst = worst.max(required - bound[(i, j)]);
+                }
+            }
+        }
+    }
+    worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arm_metzler_bound_holds_on_a_wide_region() {
+        let region = BoxN::new(vec![-4.0, -3.0], vec![4.0, 3.0]);
+        let inputs = vec![vec![-2.4], vec![0.0], vec![2.4]];
+        let excess = metzler_bound_excess(&Arm::PAPER, &region, &inputs, 500, 1);
+        assert!(excess <= 1e-6, "excess {excess}");
+        // The bound is tight: near x1 = 0, |∂f2/∂x1| = m.
+        assert!(excess > -1e-3, "excess {excess}");
+    }
+
+    #[test]
+    fn a_too_small_bound_is_detected() {
+        struct Weak;
+        impl Dynamics for Weak {
+            fn name(&self) -> &str {
+                "weak"
+            }
+            fn state_dim(&self) -> usize {
+                2
+            }
+            fn input_dim(&self) -> usize {
+                1
+            }
+            fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+                Arm::PAPER.rhs(x, u, dx)
+            }
+            fn growth_matrix(&self, _u: &[f64]) -> DMatrix<f64> {
+                DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 1.0, -1.5])
+            }
+            fn parameters(&self) -> Vec<(String, f64)> {
+                Vec::new()
+            }
+        }
+        let region = BoxN::new(vec![-1.0, -1.0], vec![1.0, 1.0]);
+        assert!(metzler_bound_excess(&Weak, &region, &[vec![0.0]], 200, 2) > 0.5);
+    }
+
+    #[test]
+    fn arm_vector_field() {
+        let mut dx = [0.0; 2];
+        Arm::PAPER.rhs(&[0.0, 1.0], &[0.5], &mut dx);
+        assert_eq!(dx, [1.0, -1.5 + 0.5]);
+    }
+}

@@ -1,0 +1,537 @@
+//! World files (TOML) turned into a validated scenario: the system, the partition of X, the input
+//! alphabet and the abstraction's parameters. The one place that knows the file format; every
+//! error names the file and the dotted key.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::abstraction::{AbstractionParams, GrowthBound, InputSet, NominalStart, Overflow};
+use crate::check::CheckParams;
+use crate::error::{Error, Result};
+use crate::grid::Partition;
+use crate::model::{Arm, Dynamics};
+use crate::quantize::{Axis, CellSet, Logarithmic, Quantizer};
+
+/// The raw file, as deserialized. Unknown keys are errors.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWorld {
+    system: RawSystem,
+    state: RawSet,
+    input: RawSet,
+    abstraction: RawAbstraction,
+    #[serde(default)]
+    check: RawCheck,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum SystemKind {
+    Arm,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSystem {
+    kind: SystemKind,
+    m: Option<f64>,
+    l: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum QuantizerKind {
+    Uniform,
+    Logarithmic,
+    Zoom,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawQuantizer {
+    kind: QuantizerKind,
+    eta: Option<f64>,
+    a: Option<f64>,
+    d: Option<f64>,
+    lambda_delta: Option<f64>,
+    m_max: Option<u32>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, Default)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum RawCellSet {
+    #[default]
+    LevelsInX,
+    CoverX,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSet {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    #[serde(default)]
+    cell_set: RawCellSet,
+    quantizer: Option<RawQuantizer>,
+    axes: Option<Vec<RawQuantizer>>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, Default)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum RawGrowthBound {
+    #[default]
+    Metzler,
+    Scalar,
+    Paper,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, Default)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum RawNominalStart {
+    Q,
+    #[default]
+    Centre,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, Default)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum RawOverflow {
+    #[default]
+    Inadmissible,
+    Clip,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAbstraction {
+    tau_secs: f64,
+    #[serde(default = "default_substeps")]
+    nominal_substeps: usize,
+    #[serde(default)]
+    nominal_start: RawNominalStart,
+    #[serde(default)]
+    growth_bound: RawGrowthBound,
+    lipschitz: Option<f64>,
+    #[serde(default)]
+    overflow: RawOverflow,
+    disturbance: Option<Vec<f64>>,
+    #[serde(default = "default_margin")]
+    integration_margin: f64,
+}
+
+fn default_substeps() -> usize {
+    20
+}
+
+fn default_margin() -> f64 {
+    1e-6
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawCheck {
+    grid_per_axis: Option<usize>,
+    samples: Option<usize>,
+    seed: Option<u64>,
+    substeps: Option<usize>,
+}
+
+/// The system of a world.
+#[derive(Debug, Clone, PartialEq)]
+pub enum System {
+    /// The arm of Section 6.
+    Arm(Arm),
+}
+
+impl System {
+    /// The system as dynamics.
+    pub fn dynamics(&self) -> &dyn Dynamics {
+        match self {
+            System::Arm(arm) => arm,
+        }
+    }
+}
+
+/// A validated world.
+#[derive(Debug, Clone)]
+pub struct World {
+    /// The file it came from (or a built-in name).
+    pub file: PathBuf,
+    /// The file stem, used to name outputs.
+    pub name: String,
+    /// The system.
+    pub system: System,
+    /// The state set X as given.
+    pub state_set: crate::math::BoxN,
+    /// The state quantizer of each axis.
+    pub state_quantizers: Vec<Quantizer>,
+    /// The partition of X.
+    pub partition: Partition,
+    /// The input alphabet.
+    pub inputs: InputSet,
+    /// The abstraction's parameters.
+    pub abstraction: AbstractionParams,
+    /// The checker's parameters.
+    pub check: CheckParams,
+}
+
+struct Ctx<'a> {
+    file: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn err(&self, key: &str, message: impl Into<String>) -> Error {
+        Error::InvalidWorld {
+            file: self.file.to_path_buf(),
+            key: key.to_string(),
+            message: message.into(),
+        }
+    }
+
+    /// Re-labels a library error with the world key it came from.
+    fn wrap(&self, key: &str, error: Error) -> Error {
+        match error {
+            Error::InvalidParameter { what, message } => self.err(&format!("{key}.{what}"), message),
+            Error::TooLarge { what, count, limit } => self.err(
+                key,
+                format!("{what}: {count} exceeds the limit {limit} of the u32 id type; coarsen the quantizer or shrink the set"),
+            ),
+            other => other,
+        }
+    }
+
+    fn positive(&self, key: &str, value: f64) -> Result<f64> {
+        if value > 0.0 && value.is_finite() {
+            Ok(value)
+        } else {
+            Err(self.err(key, format!("must be positive and finite, got {value}")))
+        }
+    }
+}
+
+impl World {
+    /// Reads and validates a world file.
+    pub fn load(path: &Path) -> Result<World> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::ReadWorld {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        World::parse(&text, path)
+    }
+
+    /// Parses and validates world text; `file` names it in errors and gives the world its name.
+    pub fn parse(text: &str, file: &Path) -> Result<World> {
+        let raw: RawWorld = toml::from_str(text).map_err(|e| Error::ParseWorld {
+            file: file.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let ctx = Ctx { file };
+        let name = file
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "world".into());
+
+        let system = match raw.system.kind {
+            SystemKind::Arm => {
+                let m = raw.system.m.ok_or_else(|| {
+                    ctx.err(
+                        "system.m",
+                        "required for kind = \"arm\" (gravity coefficient, 1/s^2)",
+                    )
+                })?;
+                let l = raw.system.l.ok_or_else(|| {
+                    ctx.err(
+                        "system.l",
+                        "required for kind = \"arm\" (damping coefficient, 1/s)",
+                    )
+                })?;
+                if !(m.is_finite() && m >= 0.0) {
+                    return Err(ctx.err(
+                        "system.m",
+                        format!("must be non-negative and finite, got {m}"),
+                    ));
+                }
+                if !(l.is_finite() && l >= 0.0) {
+                    return Err(ctx.err(
+                        "system.l",
+                        format!("must be non-negative and finite, got {l}"),
+                    ));
+                }
+                System::Arm(Arm { m, l })
+            }
+        };
+        let dynamics = system.dynamics();
+        let n = dynamics.state_dim();
+
+        let (state_set, state_quantizers, state_axes) = set_axes(&ctx, "state", &raw.state, n)?;
+        let partition = Partition::new(state_axes).map_err(|e| ctx.wrap("state", e))?;
+        let (_, _, input_axes) = set_axes(&ctx, "input", &raw.input, dynamics.input_dim())?;
+        let inputs = InputSet::product(&input_axes).map_err(|e| ctx.wrap("input", e))?;
+
+        let a = &raw.abstraction;
+        let tau_secs = ctx.positive("abstraction.tau_secs", a.tau_secs)?;
+        if a.nominal_substeps == 0 {
+            return Err(ctx.err("abstraction.nominal_substeps", "must be at least 1"));
+        }
+        let lipschitz = |purpose: &str| -> Result<f64> {
+            let l = a.lipschitz.ok_or_else(|| {
+                ctx.err("abstraction.lipschitz", format!("required for growth_bound = \"{purpose}\" (an infinity-norm Lipschitz constant of f in x, 1/s)"))
+            })?;
+            if l.is_finite() && l >= 0.0 {
+                Ok(l)
+            } else {
+                Err(ctx.err(
+                    "abstraction.lipschitz",
+                    format!("must be non-negative and finite, got {l}"),
+                ))
+            }
+        };
+        let growth_bound = match a.growth_bound {
+            RawGrowthBound::Metzler => GrowthBound::Metzler,
+            RawGrowthBound::Scalar => GrowthBound::Scalar {
+                lipschitz: lipschitz("scalar")?,
+            },
+            RawGrowthBound::Paper => {
+                let theta1 = state_quantizers
+                    .iter()
+                    .map(|q| match q {
+                        Quantizer::Logarithmic(log) => Ok(log.theta1()),
+                        _ => Err(ctx.err("abstraction.growth_bound", "\"paper\" (eq. (10)) needs a logarithmic quantizer on every state axis")),
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                GrowthBound::PaperLiteral {
+                    lipschitz: lipschitz("paper")?,
+                    theta1,
+                }
+            }
+        };
+        let nominal_start = match a.nominal_start {
+            RawNominalStart::Q => NominalStart::Q,
+            RawNominalStart::Centre => NominalStart::Centre,
+        };
+        if matches!(growth_bound, GrowthBound::PaperLiteral { .. })
+            && nominal_start != NominalStart::Q
+        {
+            return Err(ctx.err(
+                "abstraction.nominal_start",
+                "eq. (10) starts at q: set nominal_start = \"q\" with growth_bound = \"paper\"",
+            ));
+        }
+        let disturbance = a.disturbance.clone().unwrap_or_else(|| vec![0.0; n]);
+        if disturbance.len() != n {
+            return Err(ctx.err(
+                "abstraction.disturbance",
+                format!(
+                    "needs {n} components (one per state), got {}",
+                    disturbance.len()
+                ),
+            ));
+        }
+        if let Some(w) = disturbance.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+            return Err(ctx.err(
+                "abstraction.disturbance",
+                format!("components must be non-negative and finite, got {w}"),
+            ));
+        }
+        if !(a.integration_margin.is_finite() && a.integration_margin >= 0.0) {
+            return Err(ctx.err(
+                "abstraction.integration_margin",
+                format!(
+                    "must be non-negative and finite, got {}",
+                    a.integration_margin
+                ),
+            ));
+        }
+        let abstraction = AbstractionParams {
+            tau_secs,
+            nominal_substeps: a.nominal_substeps,
+            nominal_start,
+            growth_bound,
+            overflow: match a.overflow {
+                RawOverflow::Inadmissible => Overflow::Inadmissible,
+                RawOverflow::Clip => Overflow::Clip,
+            },
+            disturbance,
+            integration_margin: a.integration_margin,
+        };
+
+        let defaults = CheckParams::default();
+        let c = &raw.check;
+        let grid_per_axis = c.grid_per_axis.unwrap_or(defaults.grid_per_axis);
+        if grid_per_axis < 2 {
+            return Err(ctx.err(
+                "check.grid_per_axis",
+                format!("must be at least 2 (so that corners are sampled), got {grid_per_axis}"),
+            ));
+        }
+        let substeps = c
+            .substeps
+            .unwrap_or((10 * abstraction.nominal_substeps).max(defaults.substeps));
+        if substeps <= abstraction.nominal_substeps {
+            return Err(ctx.err(
+                "check.substeps",
+                format!("must exceed abstraction.nominal_substeps = {} (the checker integrates more finely), got {substeps}", abstraction.nominal_substeps),
+            ));
+        }
+        let check = CheckParams {
+            grid_per_axis,
+            random_per_cell: c.samples.unwrap_or(defaults.random_per_cell),
+            seed: c.seed.unwrap_or(defaults.seed),
+            substeps,
+            max_counterexamples: defaults.max_counterexamples,
+        };
+
+        Ok(World {
+            file: file.to_path_buf(),
+            name,
+            system,
+            state_set,
+            state_quantizers,
+            partition,
+            inputs,
+            abstraction,
+            check,
+        })
+    }
+}
+
+type SetAxes = (crate::math::BoxN, Vec<Quantizer>, Vec<Axis>);
+
+fn set_axes(ctx: &Ctx<'_>, key: &str, raw: &RawSet, dim: usize) -> Result<SetAxes> {
+    if raw.lo.len() != dim || raw.hi.len() != dim {
+        return Err(ctx.err(
+            &format!("{key}.lo"),
+            format!(
+                "`lo` and `hi` need {dim} components for this system, got {} and {}",
+                raw.lo.len(),
+                raw.hi.len()
+            ),
+        ));
+    }
+    for i in 0..dim {
+        let (lo, hi) = (raw.lo[i], raw.hi[i]);
+        if !(lo.is_finite() && hi.is_finite()) || lo >= hi {
+            return Err(ctx.err(
+                &format!("{key}.hi"),
+                format!("axis {i}: the interval [{lo}, {hi}] is empty or inverted (need lo < hi)"),
+            ));
+        }
+    }
+    let raw_quantizers: Vec<(String, RawQuantizer)> = match (&raw.quantizer, &raw.axes) {
+        (Some(q), None) => (0..dim)
+            .map(|_| (format!("{key}.quantizer"), q.clone()))
+            .collect(),
+        (None, Some(axes)) if axes.len() == dim => axes
+            .iter()
+            .enumerate()
+            .map(|(i, q)| (format!("{key}.axes[{i}]"), q.clone()))
+            .collect(),
+        (None, Some(axes)) => {
+            return Err(ctx.err(
+                &format!("{key}.axes"),
+                format!("needs {dim} quantizers (one per axis), got {}", axes.len()),
+            ));
+        }
+        (Some(_), Some(_)) => {
+            return Err(ctx.err(
+                key,
+                "give either `quantizer` (all axes) or `axes` (one per axis), not both",
+            ));
+        }
+        (None, None) => {
+            return Err(ctx.err(
+                &format!("{key}.quantizer"),
+                "missing: give `quantizer` (all axes) or `axes` (one per axis)",
+            ));
+        }
+    };
+    let cell_set = match raw.cell_set {
+        RawCellSet::LevelsInX => CellSet::LevelsInX,
+        RawCellSet::CoverX => CellSet::CoverX,
+    };
+    let mut quantizers = Vec::with_capacity(dim);
+    let mut axes = Vec::with_capacity(dim);
+    for (i, (qkey, rq)) in raw_quantizers.iter().enumerate() {
+        let q = quantizer(ctx, qkey, rq)?;
+        let axis = q
+            .axis(raw.lo[i], raw.hi[i], cell_set)
+            .map_err(|e| ctx.wrap(qkey, e))?;
+        quantizers.push(q);
+        axes.push(axis);
+    }
+    Ok((
+        crate::math::BoxN::new(raw.lo.clone(), raw.hi.clone()),
+        quantizers,
+        axes,
+    ))
+}
+
+fn quantizer(ctx: &Ctx<'_>, key: &str, raw: &RawQuantizer) -> Result<Quantizer> {
+    let unused = |names: &[(&str, bool)]| -> Result<()> {
+        match names.iter().find(|(_, present)| *present) {
+            Some((name, _)) => Err(ctx.err(
+                &format!("{key}.{name}"),
+                format!("not a parameter of kind = \"{}\"", kind_name(raw.kind)),
+            )),
+            None => Ok(()),
+        }
+    };
+    let eta = || {
+        raw.eta
+            .ok_or_else(|| ctx.err(&format!("{key}.eta"), "required"))
+    };
+    match raw.kind {
+        QuantizerKind::Uniform => {
+            unused(&[
+                ("a", raw.a.is_some()),
+                ("d", raw.d.is_some()),
+                ("lambda_delta", raw.lambda_delta.is_some()),
+                ("m_max", raw.m_max.is_some()),
+            ])?;
+            Quantizer::uniform(eta()?).map_err(|e| ctx.wrap(key, e))
+        }
+        QuantizerKind::Logarithmic => {
+            unused(&[
+                ("lambda_delta", raw.lambda_delta.is_some()),
+                ("m_max", raw.m_max.is_some()),
+            ])?;
+            let eta = eta()?;
+            let log = match (raw.a, raw.d) {
+                (Some(a), None) => Logarithmic::from_eta_a(eta, a),
+                (None, Some(d)) => Logarithmic::from_eta_d(eta, d),
+                _ => return Err(ctx.err(&format!("{key}.a"), "give exactly one of `a` (dead-zone half-width, eq. (20)) or `d` (first level, eq. (2))")),
+            };
+            log.map(Quantizer::Logarithmic)
+                .map_err(|e| ctx.wrap(key, e))
+        }
+        QuantizerKind::Zoom => {
+            unused(&[
+                ("eta", raw.eta.is_some()),
+                ("a", raw.a.is_some()),
+                ("d", raw.d.is_some()),
+            ])?;
+            let ld = raw.lambda_delta.ok_or_else(|| {
+                ctx.err(
+                    &format!("{key}.lambda_delta"),
+                    "required (Lambda delta, the zoom step)",
+                )
+            })?;
+            let m = raw.m_max.ok_or_else(|| {
+                ctx.err(
+                    &format!("{key}.m_max"),
+                    "required (M, the largest level index)",
+                )
+            })?;
+            Quantizer::zoom(ld, m).map_err(|e| ctx.wrap(key, e))
+        }
+    }
+}
+
+fn kind_name(kind: QuantizerKind) -> &'static str {
+    match kind {
+        QuantizerKind::Uniform => "uniform",
+        QuantizerKind::Logarithmic => "logarithmic",
+        QuantizerKind::Zoom => "zoom",
+    }
+}

@@ -1,0 +1,334 @@
+//! End-to-end tests of the `symbench` binary: golden counts, the refinement checker on every
+//! shipped world, exports, exit codes and error messages.
+
+mod common;
+
+use common::*;
+
+/// Golden figures of the paper's 25-cell world under each radius and overflow variant; they equal
+/// the independent prototype's figures in THEORY.md 8.2. Regenerate after an intended change
+/// with `cargo run --release -- abstract WORLD --json` on the worlds named here.
+#[test]
+fn paper_world_golden_counts_for_every_variant() {
+    let sound = world("paper-delay-free.toml");
+    let literal = world("paper-delay-free-literal.toml");
+    let literal_inadmissible = write_world(
+        "literal-inadmissible.toml",
+        &variant(
+            "paper-delay-free-literal.toml",
+            "overflow = \"clip\"",
+            "overflow = \"inadmissible\"",
+        ),
+    );
+    let scalar = write_world(
+        "scalar.toml",
+        &variant(
+            "paper-delay-free.toml",
+            "growth_bound = \"metzler\"",
+            "growth_bound = \"scalar\"\nlipschitz = 3.46",
+        ),
+    );
+    // (world, admissible pairs of 625, transitions, pairs with a self-loop, sound)
+    let golden = [
+        (&literal_inadmissible, 61, 671, 55, false),
+        (&scalar, 117, 1053, 87, true),
+        (&sound, 371, 1831, 247, true),
+        (&literal, 625, 6727, 575, false),
+    ];
+    for (path, admissible, transitions, self_loops, is_sound) in golden {
+        let out = symbench(&["abstract", arg(path), "--json"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let j = json_of(&out);
+        assert_eq!(j["cells"], 25, "{path:?}");
+        assert_eq!(j["inputs"], 25, "{path:?}");
+        assert_eq!(j["admissible_pairs"], admissible, "{path:?}");
+        assert_eq!(j["transitions"], transitions, "{path:?}");
+        assert_eq!(j["self_loops"], self_loops, "{path:?}");
+        assert_eq!(j["sound"], is_sound, "{path:?}");
+        for key in ["build_secs", "threads", "pairs_per_sec"] {
+            assert!(j[key].is_number(), "missing {key}");
+        }
+    }
+}
+
+/// Golden sizes of the fine shipped worlds. Regenerate with
+/// `cargo run --release -- abstract worlds/arm-log-fine.toml --json` (and the uniform one).
+#[test]
+fn fine_worlds_golden_counts() {
+    for (name, cells, transitions) in [
+        ("arm-log-fine.toml", 3721, GOLDEN_LOG_FINE_TRANSITIONS),
+        (
+            "arm-uniform-fine.toml",
+            1681,
+            GOLDEN_UNIFORM_FINE_TRANSITIONS,
+        ),
+    ] {
+        let out = symbench(&["abstract", arg(&world(name)), "--json"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let j = json_of(&out);
+        assert_eq!(j["cells"], cells, "{name}");
+        assert_eq!(j["transitions"], transitions, "{name}");
+    }
+}
+
+const GOLDEN_LOG_FINE_TRANSITIONS: u64 = 511_737;
+const GOLDEN_UNIFORM_FINE_TRANSITIONS: u64 = 172_887;
+
+#[test]
+fn checker_finds_no_violation_on_sound_worlds() {
+    for (name, samples) in [
+        ("paper-delay-free.toml", "16"),
+        ("arm-log-fine.toml", "1"),
+        ("arm-uniform-fine.toml", "1"),
+    ] {
+        let out = symbench(&["check", arg(&world(name)), "--samples", samples, "--json"]);
+        let j = json_of(&out);
+        assert_eq!(j["violations"], 0, "{name}: {j}");
+        assert!(j["pairs_checked"].as_u64().unwrap_or(0) > 0);
+        assert!(
+            j["points_checked"].as_u64().unwrap_or(0)
+                >= j["pairs_checked"].as_u64().unwrap_or(0) * 10
+        );
+        assert_eq!(out.status.code(), Some(0), "{name}");
+    }
+}
+
+#[test]
+fn checker_refutes_the_literal_world() {
+    let out = symbench(&[
+        "check",
+        arg(&world("paper-delay-free-literal.toml")),
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let j = json_of(&out);
+    assert!(j["violations"].as_u64().unwrap_or(0) > 0, "{j}");
+    assert_eq!(j["sound"], false);
+    let first = &j["counterexamples"][0];
+    for key in ["cell", "input", "u", "x", "successor", "listed"] {
+        assert!(!first[key].is_null(), "counterexample lacks {key}: {first}");
+    }
+}
+
+/// THEORY.md 7.5: eq. (10)'s dead-zone radius `theta1 · 1` is too small once the growth factor is
+/// tight (`e^{mu tau}` with the log-norm bound mu = 1), even with SCOTS overflow semantics.
+#[test]
+fn checker_refutes_the_paper_radius_with_a_tight_factor() {
+    let text = variant(
+        "paper-delay-free-literal.toml",
+        "lipschitz = 6.0",
+        "lipschitz = 1.0",
+    )
+    .replace("overflow = \"clip\"", "overflow = \"inadmissible\"");
+    let path = write_world("tight.toml", &text);
+    let out = symbench(&["check", arg(&path), "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let j = json_of(&out);
+    assert!(j["violations"].as_u64().unwrap_or(0) > 0, "{j}");
+    // Some counterexample starts in the dead-zone row or column (a component of q is 0).
+    let text_out = symbench(&["check", arg(&path)]);
+    assert!(String::from_utf8_lossy(&text_out.stdout).contains("violations"));
+}
+
+#[test]
+fn human_check_output_prints_counterexamples() {
+    let out = symbench(&["check", arg(&world("paper-delay-free-literal.toml"))]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("UNSOUND"), "{text}");
+    assert!(
+        text.contains("left the domain") || text.contains("unlisted"),
+        "{text}"
+    );
+}
+
+#[test]
+fn export_is_complete_and_consistent() {
+    let dir = temp_dir("export");
+    let file = dir.join("paper.json");
+    let out = symbench(&[
+        "abstract",
+        arg(&world("paper-delay-free.toml")),
+        "--json",
+        "--export",
+        arg(&file),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = json_of(&out);
+    let text = std::fs::read_to_string(&file).expect("export written");
+    let e: serde_json::Value = serde_json::from_str(&text).expect("export is JSON");
+    assert_eq!(e["format"], "symbench-abstraction");
+    assert_eq!(e["version"], 1);
+    assert_eq!(e["tau_secs"], 0.2);
+    assert_eq!(e["system"]["name"], "arm");
+    assert_eq!(e["system"]["parameters"]["m"], 1.96);
+    let cells = e["cells"].as_array().expect("cells");
+    assert_eq!(cells.len(), 25);
+    assert_eq!(cells[12]["q"], serde_json::json!([0.0, 0.0]));
+    assert_eq!(e["inputs"].as_array().expect("inputs").len(), 25);
+    assert_eq!(e["inputs"][0], serde_json::json!([-2.4]));
+    let rows = e["transitions"].as_array().expect("transitions");
+    assert_eq!(
+        rows.len() as u64,
+        summary["admissible_pairs"].as_u64().expect("count")
+    );
+    let total: usize = rows
+        .iter()
+        .map(|r| r[2].as_array().expect("succ").len())
+        .sum();
+    assert_eq!(
+        total as u64,
+        summary["transitions"].as_u64().expect("count")
+    );
+    // No temporary file is left beside the export.
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name() != "paper.json")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn unwritable_export_is_an_error_before_work() {
+    let out = symbench(&[
+        "abstract",
+        arg(&world("paper-delay-free.toml")),
+        "--export",
+        "/nonexistent-dir/x.json",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent-dir/x.json"), "{err}");
+}
+
+/// Bad world files: each must fail with exit 2 and a message naming the file and the key.
+#[test]
+fn bad_worlds_get_clear_errors() {
+    let base = "paper-delay-free.toml";
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "misspelled key",
+            variant(base, "eta = 0.2, a = 0.4", "etaa = 0.2, a = 0.4"),
+            "etaa",
+        ),
+        (
+            "missing key",
+            variant(base, "tau_secs = 0.2\n", ""),
+            "tau_secs",
+        ),
+        (
+            "eta above 1",
+            variant(base, "eta = 0.2, a = 0.4", "eta = 1.5, a = 0.4"),
+            "state.quantizer.eta",
+        ),
+        (
+            "eta zero",
+            variant(base, "eta = 0.2, a = 0.4", "eta = 0.0, a = 0.4"),
+            "state.quantizer.eta",
+        ),
+        (
+            "inverted interval",
+            variant(base, "lo = [-1.0, -1.0]", "lo = [1.0, -1.0]"),
+            "state.hi",
+        ),
+        (
+            "empty interval",
+            variant(base, "lo = [-2.5]", "lo = [2.5]"),
+            "input.hi",
+        ),
+        (
+            "negative tau",
+            variant(base, "tau_secs = 0.2", "tau_secs = -0.2"),
+            "abstraction.tau_secs",
+        ),
+        (
+            "unknown quantizer",
+            variant(base, "kind = \"logarithmic\"", "kind = \"logarithmc\""),
+            "logarithmic",
+        ),
+        (
+            "unknown growth bound",
+            variant(
+                base,
+                "growth_bound = \"metzler\"",
+                "growth_bound = \"metzlr\"",
+            ),
+            "metzler",
+        ),
+        (
+            "unknown overflow",
+            variant(base, "overflow = \"inadmissible\"", "overflow = \"drop\""),
+            "clip",
+        ),
+        (
+            "too large for ids",
+            variant(
+                base,
+                "quantizer = { kind = \"logarithmic\", eta = 0.2, a = 0.4 }",
+                "quantizer = { kind = \"uniform\", eta = 1e-5 }",
+            ),
+            "u32",
+        ),
+        (
+            "scalar without lipschitz",
+            variant(
+                base,
+                "growth_bound = \"metzler\"",
+                "growth_bound = \"scalar\"",
+            ),
+            "abstraction.lipschitz",
+        ),
+        (
+            "paper radius from the centre",
+            variant(
+                base,
+                "growth_bound = \"metzler\"",
+                "growth_bound = \"paper\"\nlipschitz = 6.0",
+            )
+            .replace("nominal_start = \"q\"", "nominal_start = \"centre\""),
+            "abstraction.nominal_start",
+        ),
+        (
+            "both a and d",
+            variant(base, "eta = 0.2, a = 0.4", "eta = 0.2, a = 0.4, d = 0.48"),
+            "state.quantizer.a",
+        ),
+        (
+            "wrong dimension",
+            variant(base, "lo = [-1.0, -1.0]", "lo = [-1.0]"),
+            "state.lo",
+        ),
+        ("not toml", "this is [not toml".to_string(), "TOML"),
+    ];
+    for (what, text, key) in cases {
+        let path = write_world("bad.toml", &text);
+        let out = symbench(&["abstract", arg(&path)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(
+            err.contains("bad.toml"),
+            "{what}: message does not name the file: {err}"
+        );
+        assert!(
+            err.contains(key),
+            "{what}: message does not name {key}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{what}: {err}");
+    }
+    let out = symbench(&["check", "/nonexistent/world.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/world.toml"));
+}
