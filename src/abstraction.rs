@@ -45,11 +45,7 @@ impl InputSet {
             count = count.saturating_mul(axis.n_cells() as u128);
         }
         if count > u32::MAX as u128 {
-            return Err(Error::TooLarge {
-                what: "the input set".into(),
-                count,
-                limit: u32::MAX as u128,
-            });
+            return Err(Error::TooLarge { what: "the input set".into(), count, limit: u32::MAX as u128 });
         }
         let mut values = Vec::with_capacity(count as usize * axes.len());
         let mut multi = vec![0usize; axes.len()];
@@ -63,10 +59,7 @@ impl InputSet {
                 multi[k] = 0;
             }
         }
-        Ok(InputSet {
-            dim: axes.len(),
-            values,
-        })
+        Ok(InputSet { dim: axes.len(), values })
     }
 
     /// Input dimension m.
@@ -100,10 +93,7 @@ impl InputSet {
 }
 
 fn distance(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
 /// Where the nominal trajectory of a cell starts.
@@ -254,26 +244,15 @@ impl<'a> Overapproximation<'a> {
             ));
         }
         if !(params.tau_secs > 0.0 && params.tau_secs.is_finite()) {
-            return Err(Error::invalid(
-                "tau_secs",
-                format!("must be positive, got {}", params.tau_secs),
-            ));
+            return Err(Error::invalid("tau_secs", format!("must be positive, got {}", params.tau_secs)));
         }
         if params.nominal_substeps == 0 {
             return Err(Error::invalid("nominal_substeps", "must be at least 1"));
         }
-        if params.disturbance.len() != n
-            || params
-                .disturbance
-                .iter()
-                .any(|w| !(*w >= 0.0 && w.is_finite()))
-        {
+        if params.disturbance.len() != n || params.disturbance.iter().any(|w| !(*w >= 0.0 && w.is_finite())) {
             return Err(Error::invalid(
                 "disturbance",
-                format!(
-                    "must be {n} non-negative numbers, got {:?}",
-                    params.disturbance
-                ),
+                format!("must be {n} non-negative numbers, got {:?}", params.disturbance),
             ));
         }
         if !(params.integration_margin >= 0.0 && params.integration_margin.is_finite()) {
@@ -292,10 +271,7 @@ impl<'a> Overapproximation<'a> {
         }
         if let GrowthBound::PaperLiteral { theta1, .. } = &params.growth_bound {
             if theta1.len() != n {
-                return Err(Error::invalid(
-                    "growth_bound",
-                    "paper: one theta1 per state axis",
-                ));
+                return Err(Error::invalid("growth_bound", "paper: one theta1 per state axis"));
             }
             if params.nominal_start != NominalStart::Q {
                 return Err(Error::invalid(
@@ -320,14 +296,7 @@ impl<'a> Overapproximation<'a> {
                 .collect::<Result<Vec<_>>>()?,
             _ => Vec::new(),
         };
-        Ok(Overapproximation {
-            partition,
-            dynamics,
-            inputs,
-            params,
-            metzler,
-            domain: partition.domain(),
-        })
+        Ok(Overapproximation { partition, dynamics, inputs, params, metzler, domain: partition.domain() })
     }
 
     /// The partition.
@@ -362,9 +331,7 @@ impl<'a> Overapproximation<'a> {
     /// For log cells started at `q` it equals `theta1 |q_i|` off the dead zone and the dead-zone
     /// half-width on it (THEORY.md 7.5).
     pub fn initial_radius(&self, cell: &Cell, start: &[f64]) -> Vec<f64> {
-        (0..start.len())
-            .map(|i| (start[i] - cell.lo[i]).max(cell.hi[i] - start[i]).max(0.0))
-            .collect()
+        (0..start.len()).map(|i| (start[i] - cell.lo[i]).max(cell.hi[i] - start[i]).max(0.0)).collect()
     }
 
     /// The grown radius at time tau (without the integration margin).
@@ -373,11 +340,7 @@ impl<'a> Overapproximation<'a> {
         let w_max = self.params.disturbance.iter().copied().fold(0.0, f64::max);
         // ∫_0^tau e^{L s} ds = (e^{L tau} - 1)/L, and tau for L = 0.
         let integral = |l: f64| {
-            if l > 0.0 {
-                ((l * tau).exp() - 1.0) / l
-            } else {
-                tau
-            }
+            if l > 0.0 { ((l * tau).exp() - 1.0) / l } else { tau }
         };
         match &self.params.growth_bound {
             GrowthBound::Metzler => self.metzler[input.index()].apply(r0),
@@ -409,10 +372,7 @@ impl<'a> Overapproximation<'a> {
             self.params.nominal_substeps,
         );
         if x.iter().any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite {
-                x: start.to_vec(),
-                u: u.to_vec(),
-            });
+            return Err(Error::NonFinite { x: start.to_vec(), u: u.to_vec() });
         }
         Ok(x)
     }
@@ -524,6 +484,48 @@ impl Abstraction {
             )
             .collect::<Result<Vec<_>>>()?;
 
+        let mut abstraction = Abstraction::from_rows(n_cells, n_inputs, rows);
+        let build_secs = start.elapsed().as_secs_f64();
+        abstraction.stats.build_secs = build_secs;
+        abstraction.stats.pairs_per_sec = (n_cells * n_inputs) as f64 / build_secs.max(1e-12);
+        Ok(abstraction)
+    }
+
+    /// An abstraction from explicit transitions `(cell, input, successors)`, for hand-built examples
+    /// and tests. Pairs not listed are inadmissible; successor lists are sorted and deduplicated.
+    /// Fails if an id is out of range.
+    pub fn from_transitions(
+        n_cells: usize,
+        n_inputs: usize,
+        transitions: &[(u32, u32, Vec<u32>)],
+    ) -> Result<Self> {
+        let mut per_pair: Vec<Vec<CellId>> = vec![Vec::new(); n_cells * n_inputs];
+        for (cell, input, succs) in transitions {
+            let (c, u) = (*cell as usize, *input as usize);
+            if c >= n_cells || u >= n_inputs || succs.iter().any(|s| *s as usize >= n_cells) {
+                return Err(Error::invalid(
+                    "transitions",
+                    format!("({cell}, {input}, {succs:?}) has an id out of range"),
+                ));
+            }
+            let row = &mut per_pair[c * n_inputs + u];
+            row.extend(succs.iter().map(|s| CellId(*s)));
+            row.sort_unstable();
+            row.dedup();
+        }
+        let rows = per_pair
+            .chunks(n_inputs.max(1))
+            .map(|chunk| {
+                let counts = chunk.iter().map(|r| r.len() as u32).collect();
+                (counts, chunk.concat())
+            })
+            .collect();
+        Ok(Abstraction::from_rows(n_cells, n_inputs, rows))
+    }
+
+    /// The compressed store from per-cell rows (successor count per input, successors
+    /// concatenated in input order, each list ascending).
+    fn from_rows(n_cells: usize, n_inputs: usize, rows: Vec<(Vec<u32>, Vec<CellId>)>) -> Self {
         let n_transitions: usize = rows.iter().map(|r| r.1.len()).sum();
         let mut post_ptr = Vec::with_capacity(n_cells * n_inputs + 1);
         let mut post = Vec::with_capacity(n_transitions);
@@ -564,7 +566,6 @@ impl Abstraction {
                 }
             }
         }
-        let build_secs = start.elapsed().as_secs_f64();
         let store_bytes = post_ptr.len() * size_of::<usize>()
             + post.len() * size_of::<CellId>()
             + pre_ptr.len() * size_of::<usize>()
@@ -575,20 +576,12 @@ impl Abstraction {
             transitions: n_transitions,
             admissible_pairs,
             self_loops,
-            build_secs,
+            build_secs: 0.0,
             threads: rayon::current_num_threads(),
-            pairs_per_sec: (n_cells * n_inputs) as f64 / build_secs.max(1e-12),
+            pairs_per_sec: 0.0,
             store_bytes,
         };
-        Ok(Abstraction {
-            n_cells,
-            n_inputs,
-            post_ptr,
-            post,
-            pre_ptr,
-            pre,
-            stats,
-        })
+        Abstraction { n_cells, n_inputs, post_ptr, post, pre_ptr, pre, stats }
     }
 
     /// Number of cells.
@@ -628,9 +621,7 @@ impl Abstraction {
 
     /// The admissible inputs of a cell, ascending.
     pub fn admissible_inputs(&self, cell: CellId) -> impl Iterator<Item = InputId> + '_ {
-        (0..self.n_inputs as u32)
-            .map(InputId)
-            .filter(move |u| self.is_admissible(cell, *u))
+        (0..self.n_inputs as u32).map(InputId).filter(move |u| self.is_admissible(cell, *u))
     }
 
     /// The pairs (cell, input) whose successors contain `succ`, ascending by pair.
@@ -668,11 +659,8 @@ pub fn export_json(
     let partition = over.partition();
     let params = over.params();
     let dynamics = over.dynamics();
-    let parameters: serde_json::Map<String, serde_json::Value> = dynamics
-        .parameters()
-        .into_iter()
-        .map(|(k, v)| (k, serde_json::json!(v)))
-        .collect();
+    let parameters: serde_json::Map<String, serde_json::Value> =
+        dynamics.parameters().into_iter().map(|(k, v)| (k, serde_json::json!(v))).collect();
     let header = serde_json::json!({
         "name": dynamics.name(),
         "state_dim": dynamics.state_dim(),
@@ -696,11 +684,7 @@ pub fn export_json(
     writeln!(out, "  \"cells\": [")?;
     for id in partition.cell_ids() {
         let cell = partition.cell(id);
-        let sep = if id.index() + 1 < partition.n_cells() {
-            ","
-        } else {
-            ""
-        };
+        let sep = if id.index() + 1 < partition.n_cells() { "," } else { "" };
         writeln!(
             out,
             "    {{\"id\": {}, \"lo\": {}, \"hi\": {}, \"q\": {}}}{sep}",
@@ -711,11 +695,7 @@ pub fn export_json(
         )?;
     }
     writeln!(out, "  ],")?;
-    let inputs: Vec<&[f64]> = over
-        .inputs()
-        .input_ids()
-        .map(|u| over.inputs().input(u))
-        .collect();
+    let inputs: Vec<&[f64]> = over.inputs().input_ids().map(|u| over.inputs().input(u)).collect();
     writeln!(out, "  \"inputs\": {},", json(&inputs))?;
     writeln!(out, "  \"transitions\": [")?;
     let mut first = true;

@@ -32,13 +32,7 @@ pub struct CheckParams {
 
 impl Default for CheckParams {
     fn default() -> Self {
-        CheckParams {
-            grid_per_axis: 3,
-            random_per_cell: 16,
-            seed: 1,
-            substeps: 200,
-            max_counterexamples: 20,
-        }
+        CheckParams { grid_per_axis: 3, random_per_cell: 16, seed: 1, substeps: 200, max_counterexamples: 20 }
     }
 }
 
@@ -118,14 +112,9 @@ pub fn sample_points(cell_box: &BoxN, cell: CellId, params: &CheckParams) -> Vec
             break;
         }
     }
-    let mut rng =
-        SplitMix64::new(params.seed ^ (u64::from(cell.0).wrapping_mul(0x9E37_79B9_7F4A_7C15)));
+    let mut rng = SplitMix64::new(params.seed ^ (u64::from(cell.0).wrapping_mul(0x9E37_79B9_7F4A_7C15)));
     for _ in 0..params.random_per_cell {
-        points.push(
-            (0..n)
-                .map(|i| rng.uniform(cell_box.lo[i], cell_box.hi[i]))
-                .collect(),
-        );
+        points.push((0..n).map(|i| rng.uniform(cell_box.lo[i], cell_box.hi[i])).collect());
     }
     points
 }
@@ -179,11 +168,8 @@ pub fn check(
                         let mut y = x.clone();
                         rk4.integrate(|x, dx| dynamics.rhs(x, u, dx), &mut y, tau, params.substeps);
                         let related = related_cells(partition, &y);
-                        let missing: Vec<CellId> = related
-                            .iter()
-                            .copied()
-                            .filter(|s| listed.binary_search(s).is_err())
-                            .collect();
+                        let missing: Vec<CellId> =
+                            related.iter().copied().filter(|s| listed.binary_search(s).is_err()).collect();
                         if related.is_empty() || !missing.is_empty() {
                             violations += 1;
                             pair_bad = true;
@@ -223,12 +209,8 @@ pub fn check(
         report.points_checked += sims;
         report.violations += violations;
         report.violating_pairs += bad_pairs;
-        let room = params
-            .max_counterexamples
-            .saturating_sub(report.counterexamples.len());
-        report
-            .counterexamples
-            .extend(examples.into_iter().take(room));
+        let room = params.max_counterexamples.saturating_sub(report.counterexamples.len());
+        report.counterexamples.extend(examples.into_iter().take(room));
     }
     report.check_secs = start.elapsed().as_secs_f64();
     Ok(report)

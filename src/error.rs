@@ -76,9 +76,6 @@ pub type Result<T> = std::result::Result<T, Error>;
 impl Error {
     /// An [`Error::InvalidParameter`].
     pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
-        Error::InvalidParameter {
-            what: what.into(),
-            message: message.into(),
-        }
+        Error::InvalidParameter { what: what.into(), message: message.into() }
     }
 }

@@ -39,11 +39,7 @@ impl Cell {
 
     /// The centre of the cell.
     pub fn centre(&self) -> Vec<f64> {
-        self.lo
-            .iter()
-            .zip(&self.hi)
-            .map(|(l, h)| 0.5 * (l + h))
-            .collect()
+        self.lo.iter().zip(&self.hi).map(|(l, h)| 0.5 * (l + h)).collect()
     }
 }
 
@@ -76,21 +72,13 @@ impl Partition {
         // One id is kept free so that counts and `n_cells` itself fit u32 as well.
         let limit = u32::MAX as u128;
         if count > limit {
-            return Err(Error::TooLarge {
-                what: "the partition's cells".into(),
-                count,
-                limit,
-            });
+            return Err(Error::TooLarge { what: "the partition's cells".into(), count, limit });
         }
         let mut strides = vec![1usize; axes.len()];
         for i in (0..axes.len() - 1).rev() {
             strides[i] = strides[i + 1] * axes[i + 1].n_cells();
         }
-        Ok(Partition {
-            axes,
-            strides,
-            n_cells: count as usize,
-        })
+        Ok(Partition { axes, strides, n_cells: count as usize })
     }
 
     /// State dimension n.

@@ -5,14 +5,19 @@
 //!
 //! Modules are listed in dependency order: each uses only those above it.
 
+pub mod error;
+pub mod math;
+pub mod quantize;
+pub mod grid;
+pub mod model;
 pub mod abstraction;
 pub mod check;
-pub mod error;
-pub mod grid;
-pub mod math;
-pub mod model;
+pub mod spec;
+pub mod synth;
+pub mod controller;
+pub mod plant;
+pub mod sim;
 pub mod output;
-pub mod quantize;
 pub mod world;
 
 pub use error::{Error, Result};

@@ -11,6 +11,10 @@ use serde_json::json;
 
 use symbench::abstraction::{Abstraction, Overapproximation, export_json};
 use symbench::check::{CheckReport, check};
+use symbench::controller::{Controller, SynthesisKind};
+use symbench::grid::CellId;
+use symbench::plant::{OdePlant, Plant};
+use symbench::sim::{EventKind, Loop, SimParams};
 use symbench::world::World;
 
 #[derive(Parser)]
@@ -40,6 +44,28 @@ enum Command {
         #[arg(long)]
         export: Option<PathBuf>,
     },
+    /// Synthesize a controller for the world's specification; exit 1 if none exists from the initial state.
+    Synth {
+        /// The world file (TOML).
+        world: PathBuf,
+        /// Print one JSON object on stdout instead of a summary.
+        #[arg(long)]
+        json: bool,
+        /// Write the controller as JSON to this file.
+        #[arg(long)]
+        export: Option<PathBuf>,
+    },
+    /// The main job: abstraction, synthesis and a closed-loop run; exit 0 if the specification was met, 1 if not.
+    Run {
+        /// The world file (TOML); without it, the built-in default world (worlds/arm-log-fine.toml).
+        world: Option<PathBuf>,
+        /// The plant to run the controller on.
+        #[arg(long, value_enum, default_value_t = PlantChoice::Ode)]
+        plant: PlantChoice,
+        /// Print one JSON object on stdout instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
     /// Check the feedback refinement relation by sampling concrete trajectories; exit 1 on any violation.
     Check {
         /// The world file (TOML).
@@ -52,6 +78,17 @@ enum Command {
         json: bool,
     },
 }
+
+/// The plants `run` can drive.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PlantChoice {
+    /// The arm's ODE integrated by RK4 at the world's physics step.
+    Ode,
+}
+
+/// The built-in default world of `run`, identical to `worlds/arm-log-fine.toml`.
+const DEFAULT_WORLD: &str = include_str!("../worlds/arm-log-fine.toml");
+const DEFAULT_WORLD_PATH: &str = "worlds/arm-log-fine.toml";
 
 /// An error already reported, or to be reported, with exit code 2.
 struct Failure(anyhow::Error);
@@ -69,10 +106,7 @@ fn main() -> ExitCode {
             eprintln!("error: --threads must be at least 1");
             return ExitCode::from(2);
         }
-        if let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build_global()
-        {
+        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global() {
             eprintln!("error: cannot start {threads} threads: {e}");
             return ExitCode::from(2);
         }
@@ -88,16 +122,10 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<ExitCode, Failure> {
     match command {
-        Command::Abstract {
-            world,
-            json,
-            export,
-        } => cmd_abstract(&world, json, export.as_deref()),
-        Command::Check {
-            world,
-            samples,
-            json,
-        } => cmd_check(&world, samples, json),
+        Command::Abstract { world, json, export } => cmd_abstract(&world, json, export.as_deref()),
+        Command::Check { world, samples, json } => cmd_check(&world, samples, json),
+        Command::Synth { world, json, export } => cmd_synth(&world, json, export.as_deref()),
+        Command::Run { world, plant, json } => cmd_run(world.as_deref(), plant, json),
     }
 }
 
@@ -143,12 +171,7 @@ fn cmd_abstract(path: &Path, as_json: bool, export: Option<&Path>) -> Result<Exi
         symbench::output::check_writable(file)?;
     }
     let dynamics = world.system.dynamics();
-    let over = Overapproximation::new(
-        &world.partition,
-        dynamics,
-        &world.inputs,
-        &world.abstraction,
-    )?;
+    let over = Overapproximation::new(&world.partition, dynamics, &world.inputs, &world.abstraction)?;
     let abstraction = Abstraction::build(&over)?;
     if let Some(file) = export {
         symbench::output::write_atomically(file, |out| export_json(out, &over, &abstraction))?;
@@ -164,10 +187,7 @@ fn cmd_abstract(path: &Path, as_json: bool, export: Option<&Path>) -> Result<Exi
         println!("world        {} ({})", world.name, soundness_label(&world));
         println!("cells        {}", s.cells);
         println!("inputs       {}", s.inputs);
-        println!(
-            "transitions  {} ({} bytes stored)",
-            s.transitions, s.store_bytes
-        );
+        println!("transitions  {} ({} bytes stored)", s.transitions, s.store_bytes);
         println!(
             "admissible   {} of {} pairs, {} with a self-loop",
             s.admissible_pairs,
@@ -204,12 +224,7 @@ fn cmd_check(path: &Path, samples: Option<usize>, as_json: bool) -> Result<ExitC
         params.random_per_cell = n;
     }
     let dynamics = world.system.dynamics();
-    let over = Overapproximation::new(
-        &world.partition,
-        dynamics,
-        &world.inputs,
-        &world.abstraction,
-    )?;
+    let over = Overapproximation::new(&world.partition, dynamics, &world.inputs, &world.abstraction)?;
     let abstraction = Abstraction::build(&over)?;
     let report = check(&over, &abstraction, &params)?;
     if as_json {
@@ -239,19 +254,13 @@ fn cmd_check(path: &Path, samples: Option<usize>, as_json: bool) -> Result<ExitC
             "checked      {} admissible pairs, {} simulations in {:.3} s",
             report.pairs_checked, report.points_checked, report.check_secs
         );
-        println!(
-            "violations   {} (in {} pairs)",
-            report.violations, report.violating_pairs
-        );
+        println!("violations   {} (in {} pairs)", report.violations, report.violating_pairs);
         for c in &report.counterexamples {
             let listed: Vec<u32> = c.listed.iter().map(|s| s.0).collect();
             let reason = if c.left_domain {
                 "left the domain".to_string()
             } else {
-                format!(
-                    "lies in unlisted cells {:?}",
-                    c.missing.iter().map(|s| s.0).collect::<Vec<_>>()
-                )
+                format!("lies in unlisted cells {:?}", c.missing.iter().map(|s| s.0).collect::<Vec<_>>())
             };
             println!(
                 "  cell {} input {} (u = {:?}): x = {:?} -> {:?} {}; listed {:?}",
@@ -259,15 +268,197 @@ fn cmd_check(path: &Path, samples: Option<usize>, as_json: bool) -> Result<ExitC
             );
         }
         if report.violations > report.counterexamples.len() {
-            println!(
-                "  ... {} more",
-                report.violations - report.counterexamples.len()
-            );
+            println!("  ... {} more", report.violations - report.counterexamples.len());
         }
     }
-    Ok(if report.violations == 0 {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
+    Ok(if report.violations == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// Abstraction and synthesis for a world with a specification.
+struct Synthesized {
+    abstraction: Abstraction,
+    controller: Controller,
+    initial_cell: Option<CellId>,
+    initial_winning: bool,
+}
+
+fn synthesize(world: &World) -> Result<Synthesized, Failure> {
+    let Some(spec) = &world.spec else {
+        return Err(anyhow::anyhow!(
+            "{}: the world has no [spec] section; `synth` and `run` need one",
+            world.file.display()
+        )
+        .into());
+    };
+    let over =
+        Overapproximation::new(&world.partition, world.system.dynamics(), &world.inputs, &world.abstraction)?;
+    let abstraction = Abstraction::build(&over)?;
+    let controller = Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis);
+    let initial_cell = world.partition.cell_of(&spec.initial_state);
+    let initial_winning = initial_cell.is_some_and(|c| controller.value(0, c).is_some());
+    Ok(Synthesized { abstraction, controller, initial_cell, initial_winning })
+}
+
+fn synthesis_json(world: &World, s: &Synthesized) -> serde_json::Value {
+    let stats = s.controller.stats();
+    json!({
+        "kind": stats.kind,
+        "guaranteed": stats.guaranteed && world.abstraction.is_sound(),
+        "winning_cells": stats.winning_cells,
+        "initial_cell": s.initial_cell.map(|c| c.0),
+        "initial_winning": s.initial_winning,
+        "initial_steps_to_go": s.initial_cell.and_then(|c| s.controller.value(0, c)),
+        "modes": stats.modes,
+        "winning_per_mode": stats.winning_per_mode,
+        "target_cells_per_mode": stats.target_cells_per_mode,
+        "iterations": stats.iterations,
+        "synth_secs": stats.synth_secs,
     })
+}
+
+/// What a controller is, in words that never overstate it.
+fn controller_label(world: &World, controller: &Controller) -> &'static str {
+    match (controller.kind, world.abstraction.is_sound()) {
+        (SynthesisKind::Sound, true) => "sound controller (guaranteed by the feedback refinement relation)",
+        (SynthesisKind::Sound, false) => "controller on an UNSOUND abstraction (no guarantee)",
+        (SynthesisKind::Plan, _) => {
+            "paper-like existential PLAN (not a guarantee; validated only by simulation)"
+        }
+    }
+}
+
+fn no_controller_message(world: &World, s: &Synthesized) -> String {
+    let spec = world.spec.as_ref().map(|w| w.initial_state.clone()).unwrap_or_default();
+    match s.initial_cell {
+        None => format!("the initial state {spec:?} lies outside the partition's domain: no controller"),
+        Some(c) => format!(
+            "no controller exists from the initial state {spec:?} (cell {}, q = {:?}) for the first waypoint {}",
+            c.0,
+            world.partition.cell(c).q,
+            s.controller.stages.first().map_or("-", |st| st.label.as_str())
+        ),
+    }
+}
+
+fn cmd_synth(path: &Path, as_json: bool, export: Option<&Path>) -> Result<ExitCode, Failure> {
+    let world = World::load(path)?;
+    if let Some(file) = export {
+        symbench::output::check_writable(file)?;
+    }
+    let s = synthesize(&world)?;
+    if let Some(file) = export {
+        symbench::output::write_atomically(file, |out| {
+            s.controller.export_json(out, &s.abstraction, &world.inputs)
+        })?;
+    }
+    if as_json {
+        let mut value = json!({
+            "world": world.name,
+            "abstraction": abstraction_json(&world, &s.abstraction),
+            "synthesis": synthesis_json(&world, &s),
+        });
+        let synthesis = synthesis_json(&world, &s);
+        for key in ["winning_cells", "initial_winning", "modes", "synth_secs"] {
+            value[key] = synthesis[key].clone();
+        }
+        if let Some(file) = export {
+            value["export"] = json!(file);
+        }
+        print_json(&value)?;
+    } else {
+        let stats = s.controller.stats();
+        println!("world        {} ({})", world.name, soundness_label(&world));
+        println!(
+            "abstraction  {} cells, {} inputs, {} transitions",
+            s.abstraction.n_cells(),
+            s.abstraction.n_inputs(),
+            s.abstraction.n_transitions()
+        );
+        println!("synthesis    {}", controller_label(&world, &s.controller));
+        println!("modes        {} (winning cells per mode {:?})", stats.modes, stats.winning_per_mode);
+        println!("time         {:.4} s", stats.synth_secs);
+        if s.initial_winning {
+            let v = s.initial_cell.and_then(|c| s.controller.value(0, c)).unwrap_or(0);
+            println!("initial      winning, {v} steps to the first waypoint");
+        } else {
+            println!("initial      {}", no_controller_message(&world, &s));
+        }
+    }
+    Ok(if s.initial_winning { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Result<ExitCode, Failure> {
+    let world = match path {
+        Some(p) => World::load(p)?,
+        None => World::parse(DEFAULT_WORLD, Path::new(DEFAULT_WORLD_PATH))?,
+    };
+    let s = synthesize(&world)?;
+    let Some(spec) = &world.spec else { unreachable!("synthesize checked the spec") };
+    let dynamics = world.system.dynamics();
+    let mut plant: Box<dyn Plant> = match plant_choice {
+        PlantChoice::Ode => Box::new(OdePlant::new(dynamics, &spec.initial_state, world.simulation.dt_secs)?),
+    };
+    let parts = Loop {
+        partition: &world.partition,
+        state_set: &world.state_set,
+        abstraction: &s.abstraction,
+        inputs: &world.inputs,
+        controller: &s.controller,
+    };
+    let params =
+        SimParams { tau_secs: world.abstraction.tau_secs, horizon_secs: world.simulation.horizon_secs };
+    let trace = symbench::sim::run(&parts, plant.as_mut(), &params)?;
+    let waypoints_reached =
+        trace.events.iter().filter(|e| matches!(e.kind, EventKind::WaypointReached { .. })).count();
+    if as_json {
+        let value = json!({
+            "world": world.name,
+            "sound_abstraction": world.abstraction.is_sound(),
+            "abstraction": abstraction_json(&world, &s.abstraction),
+            "synthesis": synthesis_json(&world, &s),
+            "simulation": {
+                "plant": trace.plant,
+                "spec_met": trace.spec_met(),
+                "completion_secs": trace.completion_secs,
+                "steps": trace.steps.len().saturating_sub(1),
+                "cells_visited": trace.cells_visited(),
+                "waypoints_reached": waypoints_reached,
+                "waypoints": s.controller.n_modes(),
+                "cycles": trace.cycles,
+                "outcome": trace.outcome.name(),
+                "final_state": trace.steps.last().map(|st| st.x.clone()),
+            },
+        });
+        print_json(&value)?;
+    } else {
+        println!("world        {} ({})", world.name, soundness_label(&world));
+        println!(
+            "abstraction  {} cells, {} inputs, {} transitions, built in {:.3} s",
+            s.abstraction.n_cells(),
+            s.abstraction.n_inputs(),
+            s.abstraction.n_transitions(),
+            s.abstraction.stats().build_secs
+        );
+        println!(
+            "synthesis    {}, {} modes, {:.4} s",
+            controller_label(&world, &s.controller),
+            s.controller.n_modes(),
+            s.controller.synth_secs
+        );
+        if !s.initial_winning {
+            println!("initial      {}", no_controller_message(&world, &s));
+        }
+        println!("plant        {}", trace.plant);
+        println!("waypoints    {} of {} reached", waypoints_reached, s.controller.n_modes());
+        match trace.completion_secs {
+            Some(t) if trace.spec_met() => println!(
+                "completed    in {t:.1} s ({} sampling periods)",
+                (t / world.abstraction.tau_secs).round()
+            ),
+            _ => {}
+        }
+        println!("cells        {} distinct cells visited", trace.cells_visited());
+        println!("outcome      {} after {} steps", trace.outcome.name(), trace.steps.len().saturating_sub(1));
+    }
+    Ok(if trace.spec_met() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -35,9 +35,7 @@ impl BoxN {
 
     /// Whether the closed box contains the point.
     pub fn contains(&self, x: &[f64]) -> bool {
-        x.iter()
-            .zip(self.lo.iter().zip(&self.hi))
-            .all(|(v, (l, h))| *l <= *v && *v <= *h)
+        x.iter().zip(self.lo.iter().zip(&self.hi)).all(|(v, (l, h))| *l <= *v && *v <= *h)
     }
 
     /// Whether `other` lies inside this closed box.
@@ -52,25 +50,14 @@ impl BoxN {
 
     /// The intersection of two closed boxes, if it is not empty.
     pub fn intersection(&self, other: &BoxN) -> Option<BoxN> {
-        let lo: Vec<f64> = (0..self.dim())
-            .map(|i| self.lo[i].max(other.lo[i]))
-            .collect();
-        let hi: Vec<f64> = (0..self.dim())
-            .map(|i| self.hi[i].min(other.hi[i]))
-            .collect();
-        lo.iter()
-            .zip(&hi)
-            .all(|(l, h)| l <= h)
-            .then(|| BoxN::new(lo, hi))
+        let lo: Vec<f64> = (0..self.dim()).map(|i| self.lo[i].max(other.lo[i])).collect();
+        let hi: Vec<f64> = (0..self.dim()).map(|i| self.hi[i].min(other.hi[i])).collect();
+        lo.iter().zip(&hi).all(|(l, h)| l <= h).then(|| BoxN::new(lo, hi))
     }
 
     /// The centre point.
     pub fn centre(&self) -> Vec<f64> {
-        self.lo
-            .iter()
-            .zip(&self.hi)
-            .map(|(l, h)| 0.5 * (l + h))
-            .collect()
+        self.lo.iter().zip(&self.hi).map(|(l, h)| 0.5 * (l + h)).collect()
     }
 }
 
@@ -88,13 +75,7 @@ pub struct Rk4 {
 impl Rk4 {
     /// Scratch space for an `n`-dimensional state.
     pub fn new(n: usize) -> Self {
-        Rk4 {
-            k1: vec![0.0; n],
-            k2: vec![0.0; n],
-            k3: vec![0.0; n],
-            k4: vec![0.0; n],
-            tmp: vec![0.0; n],
-        }
+        Rk4 { k1: vec![0.0; n], k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] }
     }
 
     /// Integrates `x' = rhs(x)` over `duration_secs` in `substeps` equal RK4 steps, in place.
@@ -264,10 +245,7 @@ mod tests {
         let a = BoxN::new(vec![0.0, 0.0], vec![1.0, 1.0]);
         let b = BoxN::new(vec![1.0, 0.5], vec![2.0, 2.0]);
         assert!(a.meets(&b));
-        assert_eq!(
-            a.intersection(&b),
-            Some(BoxN::new(vec![1.0, 0.5], vec![1.0, 1.0]))
-        );
+        assert_eq!(a.intersection(&b), Some(BoxN::new(vec![1.0, 0.5], vec![1.0, 1.0])));
         let c = BoxN::new(vec![1.0 + 1e-12, 0.0], vec![2.0, 1.0]);
         assert!(!a.meets(&c));
         assert!(a.contains_box(&BoxN::new(vec![0.2, 0.2], vec![1.0, 0.3])));

@@ -94,9 +94,7 @@ pub fn metzler_bound_excess(
     for u in inputs {
         let bound = dynamics.growth_matrix(u);
         for _ in 0..samples {
-            let x: Vec<f64> = (0..n)
-                .map(|i| rng.uniform(region.lo[i], region.hi[i]))
-                .collect();
+            let x: Vec<f64> = (0..n).map(|i| rng.uniform(region.lo[i], region.hi[i])).collect();
             for j in 0..n {
                 let h = 1e-6 * x[j].abs().max(1.0);
                 let mut xp = x.clone();

@@ -8,10 +8,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 
 fn temporary_path(path: &Path) -> PathBuf {
-    let mut name = path
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
     name.push(format!(".tmp{}", std::process::id()));
     path.with_file_name(name)
 }
@@ -24,14 +21,8 @@ pub fn check_writable(path: &Path) -> Result<()> {
         .write(true)
         .create_new(true)
         .open(&tmp)
-        .map_err(|source| Error::Write {
-            file: path.to_path_buf(),
-            source,
-        })?;
-    std::fs::remove_file(&tmp).map_err(|source| Error::Write {
-        file: path.to_path_buf(),
-        source,
-    })
+        .map_err(|source| Error::Write { file: path.to_path_buf(), source })?;
+    std::fs::remove_file(&tmp).map_err(|source| Error::Write { file: path.to_path_buf(), source })
 }
 
 /// Writes `path` through `write` into a temporary file, then renames it into place. On any error
@@ -52,9 +43,6 @@ pub fn write_atomically(
     })();
     result.map_err(|source| {
         let _ = std::fs::remove_file(&tmp);
-        Error::Write {
-            file: path.to_path_buf(),
-            source,
-        }
+        Error::Write { file: path.to_path_buf(), source }
     })
 }

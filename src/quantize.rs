@@ -35,11 +35,7 @@ pub enum Tie {
 /// same boundary value because both are computed by the same expression.
 fn tidy(x: f64) -> f64 {
     let t = (x * 1e12).round() / 1e12;
-    if (t - x).abs() <= 8.0 * f64::EPSILON * x.abs().max(1e-300) {
-        t
-    } else {
-        x
-    }
+    if (t - x).abs() <= 8.0 * f64::EPSILON * x.abs().max(1e-300) { t } else { x }
 }
 
 /// Logarithmic quantizer of Definition 5 / eq. (2), parameters `eta ∈ (0, 1)` and the first level
@@ -56,16 +52,10 @@ pub struct Logarithmic {
 impl Logarithmic {
     fn validate(eta: f64, name: &str, value: f64) -> Result<()> {
         if !(eta > 0.0 && eta < 1.0) {
-            return Err(Error::invalid(
-                "eta",
-                format!("must lie in (0, 1), got {eta}"),
-            ));
+            return Err(Error::invalid("eta", format!("must lie in (0, 1), got {eta}")));
         }
         if !(value > 0.0 && value.is_finite()) {
-            return Err(Error::invalid(
-                name,
-                format!("must be positive and finite, got {value}"),
-            ));
+            return Err(Error::invalid(name, format!("must be positive and finite, got {value}")));
         }
         Ok(())
     }
@@ -73,21 +63,13 @@ impl Logarithmic {
     /// The quantizer of eq. (2) with parameters `eta` and first level `d`.
     pub fn from_eta_d(eta: f64, d: f64) -> Result<Self> {
         Self::validate(eta, "d", d)?;
-        Ok(Logarithmic {
-            eta,
-            a: d / (1.0 + eta),
-            d,
-        })
+        Ok(Logarithmic { eta, a: d / (1.0 + eta), d })
     }
 
     /// The quantizer of eq. (20) with parameters `eta` and dead zone `[0, a]`, i.e. `d = (1 + eta) a`.
     pub fn from_eta_a(eta: f64, a: f64) -> Result<Self> {
         Self::validate(eta, "a", a)?;
-        Ok(Logarithmic {
-            eta,
-            a,
-            d: (1.0 + eta) * a,
-        })
+        Ok(Logarithmic { eta, a, d: (1.0 + eta) * a })
     }
 
     /// `eta`.
@@ -122,10 +104,7 @@ impl Logarithmic {
         if k == 0 {
             self.a
         } else {
-            tidy(
-                self.d * ((1.0 + self.eta) / (1.0 - self.eta)).powi(k as i32 - 1)
-                    / (1.0 - self.eta),
-            )
+            tidy(self.d * ((1.0 + self.eta) / (1.0 - self.eta)).powi(k as i32 - 1) / (1.0 - self.eta))
         }
     }
 
@@ -198,10 +177,7 @@ impl Quantizer {
     /// A uniform quantizer with step `eta`.
     pub fn uniform(eta: f64) -> Result<Self> {
         if !(eta > 0.0 && eta.is_finite()) {
-            return Err(Error::invalid(
-                "eta",
-                format!("must be positive and finite, got {eta}"),
-            ));
+            return Err(Error::invalid("eta", format!("must be positive and finite, got {eta}")));
         }
         Ok(Quantizer::Uniform { eta })
     }
@@ -214,10 +190,7 @@ impl Quantizer {
                 format!("must be positive and finite, got {lambda_delta}"),
             ));
         }
-        Ok(Quantizer::Zoom {
-            lambda_delta,
-            m_max,
-        })
+        Ok(Quantizer::Zoom { lambda_delta, m_max })
     }
 
     /// Runtime quantization of one coordinate by the quantizer's own formula (eq. (2), (6), (7)),
@@ -227,10 +200,7 @@ impl Quantizer {
         match *self {
             Quantizer::Uniform { eta } => eta * (z / eta + 0.5).floor(),
             Quantizer::Logarithmic(log) => log.quantize_eq2(z),
-            Quantizer::Zoom {
-                lambda_delta,
-                m_max,
-            } => {
+            Quantizer::Zoom { lambda_delta, m_max } => {
                 let m = m_max as f64;
                 lambda_delta * (z / lambda_delta + 0.5).floor().clamp(-m, m)
             }
@@ -258,11 +228,7 @@ impl Quantizer {
                 if !(count.is_finite()) || count > MAX_AXIS_CELLS as f64 {
                     return Err(Error::TooLarge {
                         what: "cells on one axis".into(),
-                        count: if count.is_finite() {
-                            count as u128
-                        } else {
-                            u128::MAX
-                        },
+                        count: if count.is_finite() { count as u128 } else { u128::MAX },
                         limit: MAX_AXIS_CELLS,
                     });
                 }
@@ -274,10 +240,7 @@ impl Quantizer {
                     })
                     .collect())
             }
-            Quantizer::Zoom {
-                lambda_delta,
-                m_max,
-            } => {
+            Quantizer::Zoom { lambda_delta, m_max } => {
                 let m = m_max as i64;
                 Ok((-m..=m)
                     .map(|k| {
@@ -299,11 +262,8 @@ impl Quantizer {
                     positive.push((log.level(k), log.boundary(k - 1), log.boundary(k)));
                     k += 1;
                 }
-                let mut cells: Vec<(f64, f64, f64)> = positive
-                    .iter()
-                    .rev()
-                    .map(|&(q, l, h)| (-q, -h, -l))
-                    .collect();
+                let mut cells: Vec<(f64, f64, f64)> =
+                    positive.iter().rev().map(|&(q, l, h)| (-q, -h, -l)).collect();
                 cells.push((0.0, -log.dead_zone(), log.dead_zone()));
                 cells.extend(positive);
                 Ok(cells)
@@ -323,10 +283,9 @@ impl Quantizer {
         let tol = 1e-12 * scale;
         let candidates = self.candidate_cells(lo, hi)?;
         let selected: Vec<(f64, f64, f64)> = match cell_set {
-            CellSet::LevelsInX => candidates
-                .into_iter()
-                .filter(|(q, _, _)| *q >= lo - tol && *q <= hi + tol)
-                .collect(),
+            CellSet::LevelsInX => {
+                candidates.into_iter().filter(|(q, _, _)| *q >= lo - tol && *q <= hi + tol).collect()
+            }
             CellSet::CoverX => candidates
                 .into_iter()
                 .filter(|(_, l, h)| *l < hi - tol && *h > lo + tol)
@@ -342,11 +301,7 @@ impl Quantizer {
         let mut boundaries = Vec::with_capacity(selected.len() + 1);
         boundaries.push(selected[0].1);
         boundaries.extend(selected.iter().map(|c| c.2));
-        Ok(Axis {
-            boundaries,
-            levels: selected.iter().map(|c| c.0).collect(),
-            tie: self.tie(),
-        })
+        Ok(Axis { boundaries, levels: selected.iter().map(|c| c.0).collect(), tie: self.tie() })
     }
 }
 
@@ -382,10 +337,7 @@ impl Axis {
 
     /// The union of the cells, `[b_0, b_n]`.
     pub fn range(&self) -> (f64, f64) {
-        (
-            self.boundaries[0],
-            self.boundaries[self.boundaries.len() - 1],
-        )
+        (self.boundaries[0], self.boundaries[self.boundaries.len() - 1])
     }
 
     /// The runtime cell of `z` (half-open rule of the quantizer, closed at the two ends of the
@@ -442,14 +394,7 @@ mod tests {
         for (k, level) in [(1, 0.48), (2, 0.72), (3, 1.08), (4, 1.62), (5, 2.43)] {
             assert!((q.level(k) - level).abs() < 1e-12, "level {k}");
         }
-        for (k, b) in [
-            (0, 0.4),
-            (1, 0.6),
-            (2, 0.9),
-            (3, 1.35),
-            (4, 2.025),
-            (5, 3.0375),
-        ] {
+        for (k, b) in [(0, 0.4), (1, 0.6), (2, 0.9), (3, 1.35), (4, 2.025), (5, 3.0375)] {
             assert!((q.boundary(k) - b).abs() < 1e-12, "boundary {k}");
         }
     }
@@ -466,9 +411,7 @@ mod tests {
 
     #[test]
     fn paper_axis_levels_in_x_has_five_cells() {
-        let axis = Quantizer::Logarithmic(paper_log())
-            .axis(-1.0, 1.0, CellSet::LevelsInX)
-            .expect("axis");
+        let axis = Quantizer::Logarithmic(paper_log()).axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
         let levels = [-0.72, -0.48, 0.0, 0.48, 0.72];
         assert_eq!(axis.n_cells(), 5);
         for (l, e) in axis.levels().iter().zip(levels) {
@@ -482,9 +425,7 @@ mod tests {
 
     #[test]
     fn paper_axis_cover_x_has_seven_clipped_cells() {
-        let axis = Quantizer::Logarithmic(paper_log())
-            .axis(-1.0, 1.0, CellSet::CoverX)
-            .expect("axis");
+        let axis = Quantizer::Logarithmic(paper_log()).axis(-1.0, 1.0, CellSet::CoverX).expect("axis");
         assert_eq!(axis.n_cells(), 7);
         assert_eq!(axis.range(), (-1.0, 1.0));
         assert!((axis.levels()[6] - 1.08).abs() < 1e-12);
@@ -492,9 +433,7 @@ mod tests {
 
     #[test]
     fn runtime_ties_follow_eq2() {
-        let axis = Quantizer::Logarithmic(paper_log())
-            .axis(-1.0, 1.0, CellSet::LevelsInX)
-            .expect("axis");
+        let axis = Quantizer::Logarithmic(paper_log()).axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
         let b = axis.boundaries().to_vec();
         assert_eq!(axis.index_of(b[3]), Some(2)); // 0.4 -> dead zone
         assert_eq!(axis.index_of(b[2]), Some(2)); // -0.4 -> dead zone
@@ -515,9 +454,7 @@ mod tests {
         let b = q.axis(-3.5, 3.5, CellSet::CoverX).expect("axis");
         assert_eq!(b.n_cells(), 35);
         assert!((b.levels()[0] + 3.4).abs() < 1e-12);
-        let u = Quantizer::uniform(0.3)
-            .expect("valid")
-            .axis(-1.0, 1.0, CellSet::LevelsInX);
+        let u = Quantizer::uniform(0.3).expect("valid").axis(-1.0, 1.0, CellSet::LevelsInX);
         assert_eq!(u.expect("axis").n_cells(), 7);
         // The paper's input set [U]_0.2 = 0.2Z ∩ [-2.5, 2.5]: 25 inputs.
         let inputs = q.axis(-2.5, 2.5, CellSet::LevelsInX).expect("axis");
@@ -527,9 +464,7 @@ mod tests {
 
     #[test]
     fn uniform_ties_go_up() {
-        let a = Quantizer::uniform(1.0)
-            .expect("valid")
-            .axis(-2.0, 2.0, CellSet::LevelsInX);
+        let a = Quantizer::uniform(1.0).expect("valid").axis(-2.0, 2.0, CellSet::LevelsInX);
         let a = a.expect("axis");
         assert_eq!(a.n_cells(), 5);
         assert_eq!(a.index_of(0.5), Some(3));
@@ -551,9 +486,7 @@ mod tests {
 
     #[test]
     fn cells_meeting_is_closed() {
-        let axis = Quantizer::Logarithmic(paper_log())
-            .axis(-1.0, 1.0, CellSet::LevelsInX)
-            .expect("axis");
+        let axis = Quantizer::Logarithmic(paper_log()).axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
         let b = axis.boundaries().to_vec();
         assert_eq!(axis.cells_meeting(b[3], b[3]), Some((2, 3)));
         assert_eq!(axis.cells_meeting(-0.1, 0.1), Some((2, 2)));
@@ -564,10 +497,7 @@ mod tests {
     #[test]
     fn huge_uniform_axis_is_an_error_not_an_allocation() {
         let q = Quantizer::uniform(1e-12).expect("valid");
-        assert!(matches!(
-            q.axis(-1e3, 1e3, CellSet::LevelsInX),
-            Err(Error::TooLarge { .. })
-        ));
+        assert!(matches!(q.axis(-1e3, 1e3, CellSet::LevelsInX), Err(Error::TooLarge { .. })));
     }
 }
 
@@ -579,13 +509,10 @@ mod properties {
     fn any_quantizer() -> impl Strategy<Value = Quantizer> {
         prop_oneof![
             (0.01f64..2.0).prop_map(|eta| Quantizer::Uniform { eta }),
-            (0.01f64..0.9, 0.01f64..1.0).prop_map(|(eta, a)| Quantizer::Logarithmic(
-                Logarithmic::from_eta_a(eta, a).expect("valid")
-            )),
-            (0.01f64..1.0, 0u32..20).prop_map(|(lambda_delta, m_max)| Quantizer::Zoom {
-                lambda_delta,
-                m_max
-            }),
+            (0.01f64..0.9, 0.01f64..1.0)
+                .prop_map(|(eta, a)| Quantizer::Logarithmic(Logarithmic::from_eta_a(eta, a).expect("valid"))),
+            (0.01f64..1.0, 0u32..20)
+                .prop_map(|(lambda_delta, m_max)| Quantizer::Zoom { lambda_delta, m_max }),
         ]
     }
 

@@ -8,10 +8,13 @@ use serde::Deserialize;
 
 use crate::abstraction::{AbstractionParams, GrowthBound, InputSet, NominalStart, Overflow};
 use crate::check::CheckParams;
+use crate::controller::SynthesisKind;
 use crate::error::{Error, Result};
 use crate::grid::Partition;
+use crate::math::BoxN;
 use crate::model::{Arm, Dynamics};
 use crate::quantize::{Axis, CellSet, Logarithmic, Quantizer};
+use crate::spec::{AbstractSpec, Goal, NamedRegion, PaperMotion, Spec, paper_waypoints};
 
 /// The raw file, as deserialized. Unknown keys are errors.
 #[derive(Debug, Deserialize)]
@@ -23,6 +26,76 @@ struct RawWorld {
     abstraction: RawAbstraction,
     #[serde(default)]
     check: RawCheck,
+    spec: Option<RawSpec>,
+    #[serde(default)]
+    simulation: RawSimulation,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum RawSpecKind {
+    Safety,
+    Reach,
+    Sequence,
+    Paper,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, Default)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+enum RawSynthesis {
+    #[default]
+    Sound,
+    Plan,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawBox {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    label: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpec {
+    kind: RawSpecKind,
+    initial_state: Vec<f64>,
+    #[serde(default)]
+    synthesis: RawSynthesis,
+    safe: Option<RawBox>,
+    #[serde(default)]
+    obstacles: Vec<RawBox>,
+    target: Option<RawBox>,
+    targets: Option<Vec<RawBox>>,
+    #[serde(default)]
+    repeat: bool,
+    phi: Option<f64>,
+    pattern: Option<Vec<String>>,
+    waypoint_quantizer: Option<RawQuantizer>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSimulation {
+    #[serde(default = "default_horizon")]
+    horizon_secs: f64,
+    #[serde(default = "default_dt")]
+    dt_secs: f64,
+}
+
+impl Default for RawSimulation {
+    fn default() -> Self {
+        RawSimulation { horizon_secs: default_horizon(), dt_secs: default_dt() }
+    }
+}
+
+fn default_horizon() -> f64 {
+    60.0
+}
+
+fn default_dt() -> f64 {
+    0.001
 }
 
 #[derive(Debug, Deserialize)]
@@ -174,6 +247,32 @@ pub struct World {
     pub abstraction: AbstractionParams,
     /// The checker's parameters.
     pub check: CheckParams,
+    /// The specification and how to synthesize for it, if the world has one.
+    pub spec: Option<WorldSpec>,
+    /// The closed-loop simulation's parameters.
+    pub simulation: SimulationConfig,
+}
+
+/// A world's specification.
+#[derive(Debug, Clone)]
+pub struct WorldSpec {
+    /// Over continuous regions.
+    pub spec: Spec,
+    /// Rounded onto the partition.
+    pub rounded: AbstractSpec,
+    /// The initial state x(0).
+    pub initial_state: Vec<f64>,
+    /// Sound games or the paper-like plan.
+    pub synthesis: SynthesisKind,
+}
+
+/// Closed-loop simulation parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationConfig {
+    /// Stop after this time, s.
+    pub horizon_secs: f64,
+    /// Physics step of the plant, s.
+    pub dt_secs: f64,
 }
 
 struct Ctx<'a> {
@@ -182,11 +281,7 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn err(&self, key: &str, message: impl Into<String>) -> Error {
-        Error::InvalidWorld {
-            file: self.file.to_path_buf(),
-            key: key.to_string(),
-            message: message.into(),
-        }
+        Error::InvalidWorld { file: self.file.to_path_buf(), key: key.to_string(), message: message.into() }
     }
 
     /// Re-labels a library error with the world key it came from.
@@ -213,10 +308,8 @@ impl Ctx<'_> {
 impl World {
     /// Reads and validates a world file.
     pub fn load(path: &Path) -> Result<World> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::ReadWorld {
-            file: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| Error::ReadWorld { file: path.to_path_buf(), source })?;
         World::parse(&text, path)
     }
 
@@ -227,36 +320,22 @@ impl World {
             message: e.to_string().trim_end().to_string(),
         })?;
         let ctx = Ctx { file };
-        let name = file
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "world".into());
+        let name =
+            file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "world".into());
 
         let system = match raw.system.kind {
             SystemKind::Arm => {
                 let m = raw.system.m.ok_or_else(|| {
-                    ctx.err(
-                        "system.m",
-                        "required for kind = \"arm\" (gravity coefficient, 1/s^2)",
-                    )
+                    ctx.err("system.m", "required for kind = \"arm\" (gravity coefficient, 1/s^2)")
                 })?;
                 let l = raw.system.l.ok_or_else(|| {
-                    ctx.err(
-                        "system.l",
-                        "required for kind = \"arm\" (damping coefficient, 1/s)",
-                    )
+                    ctx.err("system.l", "required for kind = \"arm\" (damping coefficient, 1/s)")
                 })?;
                 if !(m.is_finite() && m >= 0.0) {
-                    return Err(ctx.err(
-                        "system.m",
-                        format!("must be non-negative and finite, got {m}"),
-                    ));
+                    return Err(ctx.err("system.m", format!("must be non-negative and finite, got {m}")));
                 }
                 if !(l.is_finite() && l >= 0.0) {
-                    return Err(ctx.err(
-                        "system.l",
-                        format!("must be non-negative and finite, got {l}"),
-                    ));
+                    return Err(ctx.err("system.l", format!("must be non-negative and finite, got {l}")));
                 }
                 System::Arm(Arm { m, l })
             }
@@ -281,38 +360,31 @@ impl World {
             if l.is_finite() && l >= 0.0 {
                 Ok(l)
             } else {
-                Err(ctx.err(
-                    "abstraction.lipschitz",
-                    format!("must be non-negative and finite, got {l}"),
-                ))
+                Err(ctx.err("abstraction.lipschitz", format!("must be non-negative and finite, got {l}")))
             }
         };
         let growth_bound = match a.growth_bound {
             RawGrowthBound::Metzler => GrowthBound::Metzler,
-            RawGrowthBound::Scalar => GrowthBound::Scalar {
-                lipschitz: lipschitz("scalar")?,
-            },
+            RawGrowthBound::Scalar => GrowthBound::Scalar { lipschitz: lipschitz("scalar")? },
             RawGrowthBound::Paper => {
                 let theta1 = state_quantizers
                     .iter()
                     .map(|q| match q {
                         Quantizer::Logarithmic(log) => Ok(log.theta1()),
-                        _ => Err(ctx.err("abstraction.growth_bound", "\"paper\" (eq. (10)) needs a logarithmic quantizer on every state axis")),
+                        _ => Err(ctx.err(
+                            "abstraction.growth_bound",
+                            "\"paper\" (eq. (10)) needs a logarithmic quantizer on every state axis",
+                        )),
                     })
                     .collect::<Result<Vec<_>>>()?;
-                GrowthBound::PaperLiteral {
-                    lipschitz: lipschitz("paper")?,
-                    theta1,
-                }
+                GrowthBound::PaperLiteral { lipschitz: lipschitz("paper")?, theta1 }
             }
         };
         let nominal_start = match a.nominal_start {
             RawNominalStart::Q => NominalStart::Q,
             RawNominalStart::Centre => NominalStart::Centre,
         };
-        if matches!(growth_bound, GrowthBound::PaperLiteral { .. })
-            && nominal_start != NominalStart::Q
-        {
+        if matches!(growth_bound, GrowthBound::PaperLiteral { .. }) && nominal_start != NominalStart::Q {
             return Err(ctx.err(
                 "abstraction.nominal_start",
                 "eq. (10) starts at q: set nominal_start = \"q\" with growth_bound = \"paper\"",
@@ -322,10 +394,7 @@ impl World {
         if disturbance.len() != n {
             return Err(ctx.err(
                 "abstraction.disturbance",
-                format!(
-                    "needs {n} components (one per state), got {}",
-                    disturbance.len()
-                ),
+                format!("needs {n} components (one per state), got {}", disturbance.len()),
             ));
         }
         if let Some(w) = disturbance.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
@@ -337,10 +406,7 @@ impl World {
         if !(a.integration_margin.is_finite() && a.integration_margin >= 0.0) {
             return Err(ctx.err(
                 "abstraction.integration_margin",
-                format!(
-                    "must be non-negative and finite, got {}",
-                    a.integration_margin
-                ),
+                format!("must be non-negative and finite, got {}", a.integration_margin),
             ));
         }
         let abstraction = AbstractionParams {
@@ -365,9 +431,7 @@ impl World {
                 format!("must be at least 2 (so that corners are sampled), got {grid_per_axis}"),
             ));
         }
-        let substeps = c
-            .substeps
-            .unwrap_or((10 * abstraction.nominal_substeps).max(defaults.substeps));
+        let substeps = c.substeps.unwrap_or((10 * abstraction.nominal_substeps).max(defaults.substeps));
         if substeps <= abstraction.nominal_substeps {
             return Err(ctx.err(
                 "check.substeps",
@@ -382,6 +446,26 @@ impl World {
             max_counterexamples: defaults.max_counterexamples,
         };
 
+        let sim = &raw.simulation;
+        if !(sim.horizon_secs.is_finite() && sim.horizon_secs >= 0.0) {
+            return Err(ctx.err(
+                "simulation.horizon_secs",
+                format!("must be non-negative and finite, got {}", sim.horizon_secs),
+            ));
+        }
+        let dt_secs = ctx.positive("simulation.dt_secs", sim.dt_secs)?;
+        if dt_secs > tau_secs {
+            return Err(ctx.err(
+                "simulation.dt_secs",
+                format!("must not exceed abstraction.tau_secs = {tau_secs}, got {dt_secs}"),
+            ));
+        }
+        let simulation = SimulationConfig { horizon_secs: sim.horizon_secs, dt_secs };
+        let spec = match &raw.spec {
+            Some(rs) => Some(world_spec(&ctx, rs, &state_set, &partition)?),
+            None => None,
+        };
+
         Ok(World {
             file: file.to_path_buf(),
             name,
@@ -392,6 +476,8 @@ impl World {
             inputs,
             abstraction,
             check,
+            spec,
+            simulation,
         })
     }
 }
@@ -419,14 +505,10 @@ fn set_axes(ctx: &Ctx<'_>, key: &str, raw: &RawSet, dim: usize) -> Result<SetAxe
         }
     }
     let raw_quantizers: Vec<(String, RawQuantizer)> = match (&raw.quantizer, &raw.axes) {
-        (Some(q), None) => (0..dim)
-            .map(|_| (format!("{key}.quantizer"), q.clone()))
-            .collect(),
-        (None, Some(axes)) if axes.len() == dim => axes
-            .iter()
-            .enumerate()
-            .map(|(i, q)| (format!("{key}.axes[{i}]"), q.clone()))
-            .collect(),
+        (Some(q), None) => (0..dim).map(|_| (format!("{key}.quantizer"), q.clone())).collect(),
+        (None, Some(axes)) if axes.len() == dim => {
+            axes.iter().enumerate().map(|(i, q)| (format!("{key}.axes[{i}]"), q.clone())).collect()
+        }
         (None, Some(axes)) => {
             return Err(ctx.err(
                 &format!("{key}.axes"),
@@ -434,10 +516,7 @@ fn set_axes(ctx: &Ctx<'_>, key: &str, raw: &RawSet, dim: usize) -> Result<SetAxe
             ));
         }
         (Some(_), Some(_)) => {
-            return Err(ctx.err(
-                key,
-                "give either `quantizer` (all axes) or `axes` (one per axis), not both",
-            ));
+            return Err(ctx.err(key, "give either `quantizer` (all axes) or `axes` (one per axis), not both"));
         }
         (None, None) => {
             return Err(ctx.err(
@@ -454,17 +533,11 @@ fn set_axes(ctx: &Ctx<'_>, key: &str, raw: &RawSet, dim: usize) -> Result<SetAxe
     let mut axes = Vec::with_capacity(dim);
     for (i, (qkey, rq)) in raw_quantizers.iter().enumerate() {
         let q = quantizer(ctx, qkey, rq)?;
-        let axis = q
-            .axis(raw.lo[i], raw.hi[i], cell_set)
-            .map_err(|e| ctx.wrap(qkey, e))?;
+        let axis = q.axis(raw.lo[i], raw.hi[i], cell_set).map_err(|e| ctx.wrap(qkey, e))?;
         quantizers.push(q);
         axes.push(axis);
     }
-    Ok((
-        crate::math::BoxN::new(raw.lo.clone(), raw.hi.clone()),
-        quantizers,
-        axes,
-    ))
+    Ok((crate::math::BoxN::new(raw.lo.clone(), raw.hi.clone()), quantizers, axes))
 }
 
 fn quantizer(ctx: &Ctx<'_>, key: &str, raw: &RawQuantizer) -> Result<Quantizer> {
@@ -477,10 +550,7 @@ fn quantizer(ctx: &Ctx<'_>, key: &str, raw: &RawQuantizer) -> Result<Quantizer> 
             None => Ok(()),
         }
     };
-    let eta = || {
-        raw.eta
-            .ok_or_else(|| ctx.err(&format!("{key}.eta"), "required"))
-    };
+    let eta = || raw.eta.ok_or_else(|| ctx.err(&format!("{key}.eta"), "required"));
     match raw.kind {
         QuantizerKind::Uniform => {
             unused(&[
@@ -492,37 +562,26 @@ fn quantizer(ctx: &Ctx<'_>, key: &str, raw: &RawQuantizer) -> Result<Quantizer> 
             Quantizer::uniform(eta()?).map_err(|e| ctx.wrap(key, e))
         }
         QuantizerKind::Logarithmic => {
-            unused(&[
-                ("lambda_delta", raw.lambda_delta.is_some()),
-                ("m_max", raw.m_max.is_some()),
-            ])?;
+            unused(&[("lambda_delta", raw.lambda_delta.is_some()), ("m_max", raw.m_max.is_some())])?;
             let eta = eta()?;
             let log = match (raw.a, raw.d) {
                 (Some(a), None) => Logarithmic::from_eta_a(eta, a),
                 (None, Some(d)) => Logarithmic::from_eta_d(eta, d),
-                _ => return Err(ctx.err(&format!("{key}.a"), "give exactly one of `a` (dead-zone half-width, eq. (20)) or `d` (first level, eq. (2))")),
+                _ => return Err(ctx.err(
+                    &format!("{key}.a"),
+                    "give exactly one of `a` (dead-zone half-width, eq. (20)) or `d` (first level, eq. (2))",
+                )),
             };
-            log.map(Quantizer::Logarithmic)
-                .map_err(|e| ctx.wrap(key, e))
+            log.map(Quantizer::Logarithmic).map_err(|e| ctx.wrap(key, e))
         }
         QuantizerKind::Zoom => {
-            unused(&[
-                ("eta", raw.eta.is_some()),
-                ("a", raw.a.is_some()),
-                ("d", raw.d.is_some()),
-            ])?;
+            unused(&[("eta", raw.eta.is_some()), ("a", raw.a.is_some()), ("d", raw.d.is_some())])?;
             let ld = raw.lambda_delta.ok_or_else(|| {
-                ctx.err(
-                    &format!("{key}.lambda_delta"),
-                    "required (Lambda delta, the zoom step)",
-                )
+                ctx.err(&format!("{key}.lambda_delta"), "required (Lambda delta, the zoom step)")
             })?;
-            let m = raw.m_max.ok_or_else(|| {
-                ctx.err(
-                    &format!("{key}.m_max"),
-                    "required (M, the largest level index)",
-                )
-            })?;
+            let m = raw
+                .m_max
+                .ok_or_else(|| ctx.err(&format!("{key}.m_max"), "required (M, the largest level index)"))?;
             Quantizer::zoom(ld, m).map_err(|e| ctx.wrap(key, e))
         }
     }
@@ -534,4 +593,196 @@ fn kind_name(kind: QuantizerKind) -> &'static str {
         QuantizerKind::Logarithmic => "logarithmic",
         QuantizerKind::Zoom => "zoom",
     }
+}
+
+fn region(ctx: &Ctx<'_>, key: &str, raw: &RawBox, state_set: &BoxN) -> Result<BoxN> {
+    let n = state_set.dim();
+    if raw.lo.len() != n || raw.hi.len() != n {
+        return Err(ctx.err(
+            key,
+            format!("`lo` and `hi` need {n} components, got {} and {}", raw.lo.len(), raw.hi.len()),
+        ));
+    }
+    if (0..n).any(|i| !(raw.lo[i].is_finite() && raw.hi[i].is_finite()) || raw.lo[i] > raw.hi[i]) {
+        return Err(ctx.err(
+            key,
+            format!("the box [{:?}, {:?}] is inverted or not finite (need lo <= hi)", raw.lo, raw.hi),
+        ));
+    }
+    Ok(BoxN::new(raw.lo.clone(), raw.hi.clone()))
+}
+
+/// The paper's five waypoint points for `phi`.
+fn paper_points(phi: f64) -> [[f64; 2]; 5] {
+    [[-phi, 0.0], [0.0, 0.0], [0.0, phi], [phi, 0.0], [0.0, -phi]]
+}
+
+fn world_spec(ctx: &Ctx<'_>, rs: &RawSpec, state_set: &BoxN, partition: &Partition) -> Result<WorldSpec> {
+    let n = state_set.dim();
+    if rs.initial_state.len() != n || !state_set.contains(&rs.initial_state) {
+        return Err(ctx.err(
+            "spec.initial_state",
+            format!(
+                "must be a point of the state set X = [{:?}, {:?}], got {:?}",
+                state_set.lo, state_set.hi, rs.initial_state
+            ),
+        ));
+    }
+    let unused = |present: &[(&str, bool)], kind: &str| -> Result<()> {
+        match present.iter().find(|p| p.1) {
+            Some((name, _)) => {
+                Err(ctx.err(&format!("spec.{name}"), format!("not a parameter of kind = \"{kind}\"")))
+            }
+            None => Ok(()),
+        }
+    };
+    let named = |key: String, raw: &RawBox, default_label: String| -> Result<NamedRegion> {
+        let b = region(ctx, &key, raw, state_set)?;
+        if state_set.intersection(&b).is_none() {
+            return Err(ctx.err(
+                &key,
+                format!(
+                    "the waypoint [{:?}, {:?}] lies outside the state set X = [{:?}, {:?}]",
+                    b.lo, b.hi, state_set.lo, state_set.hi
+                ),
+            ));
+        }
+        Ok(NamedRegion { label: raw.label.clone().unwrap_or(default_label), region: b })
+    };
+    let paper_only = [
+        ("phi", rs.phi.is_some()),
+        ("pattern", rs.pattern.is_some()),
+        ("waypoint_quantizer", rs.waypoint_quantizer.is_some()),
+    ];
+    let goal = match rs.kind {
+        RawSpecKind::Safety => {
+            unused(
+                &[("target", rs.target.is_some()), ("targets", rs.targets.is_some()), ("repeat", rs.repeat)],
+                "safety",
+            )?;
+            unused(&paper_only, "safety")?;
+            Goal::Safety
+        }
+        RawSpecKind::Reach => {
+            unused(&[("targets", rs.targets.is_some()), ("repeat", rs.repeat)], "reach")?;
+            unused(&paper_only, "reach")?;
+            let t = rs.target.as_ref().ok_or_else(|| {
+                ctx.err("spec.target", "required for kind = \"reach\" (a box with lo and hi)")
+            })?;
+            Goal::Sequence { targets: vec![named("spec.target".into(), t, "target".into())?], repeat: false }
+        }
+        RawSpecKind::Sequence => {
+            unused(&[("target", rs.target.is_some())], "sequence")?;
+            unused(&paper_only, "sequence")?;
+            let ts = rs.targets.as_ref().filter(|t| !t.is_empty()).ok_or_else(|| {
+                ctx.err("spec.targets", "required for kind = \"sequence\": a non-empty list of boxes")
+            })?;
+            let targets = ts
+                .iter()
+                .enumerate()
+                .map(|(i, t)| named(format!("spec.targets[{i}]"), t, format!("target {i}")))
+                .collect::<Result<Vec<_>>>()?;
+            Goal::Sequence { targets, repeat: rs.repeat }
+        }
+        RawSpecKind::Paper => {
+            unused(&[("target", rs.target.is_some()), ("targets", rs.targets.is_some())], "paper")?;
+            if n != 2 {
+                return Err(ctx
+                    .err("spec.kind", "\"paper\" is the periodic specification of the paper's 2-state arm"));
+            }
+            let phi = rs.phi.unwrap_or(0.48);
+            if !(phi.is_finite() && phi > 0.0) {
+                return Err(ctx.err("spec.phi", format!("must be positive, got {phi}")));
+            }
+            if let Some(p) = paper_points(phi).iter().find(|p| !state_set.contains(*p)) {
+                return Err(ctx.err(
+                    "spec.phi",
+                    format!(
+                        "the waypoint {p:?} lies outside the state set X = [{:?}, {:?}]",
+                        state_set.lo, state_set.hi
+                    ),
+                ));
+            }
+            let pattern = match &rs.pattern {
+                None => {
+                    vec![PaperMotion::S1, PaperMotion::S1, PaperMotion::S2, PaperMotion::S1, PaperMotion::S1]
+                }
+                Some(p) if p.is_empty() => return Err(ctx.err("spec.pattern", "must not be empty")),
+                Some(p) => p
+                    .iter()
+                    .map(|m| match m.as_str() {
+                        "S1" => Ok(PaperMotion::S1),
+                        "S2" => Ok(PaperMotion::S2),
+                        other => Err(ctx.err(
+                            "spec.pattern",
+                            format!("unknown motion {other:?}; allowed: \"S1\", \"S2\""),
+                        )),
+                    })
+                    .collect::<Result<Vec<_>>>()?,
+            };
+            let coarse = match &rs.waypoint_quantizer {
+                Some(q) => quantizer(ctx, "spec.waypoint_quantizer", q)?,
+                None => Quantizer::Logarithmic(
+                    Logarithmic::from_eta_a(0.2, 0.4).map_err(|e| ctx.wrap("spec.waypoint_quantizer", e))?,
+                ),
+            };
+            // The coarse cell containing a point: per coordinate, the closed region of its level.
+            let reach = 2.0 * phi + 1.0;
+            let coarse_axis = coarse
+                .axis(-reach, reach, CellSet::CoverX)
+                .map_err(|e| ctx.wrap("spec.waypoint_quantizer", e))?;
+            let mut uncovered = None;
+            let targets = paper_waypoints(phi, &pattern, |p| {
+                let (lo, hi): (Vec<f64>, Vec<f64>) = p
+                    .iter()
+                    .map(|v| {
+                        coarse_axis.index_of(*v).map(|j| coarse_axis.cell_bounds(j)).unwrap_or_else(|| {
+                            uncovered = Some(*v);
+                            (*v, *v)
+                        })
+                    })
+                    .unzip();
+                BoxN::new(lo, hi)
+            });
+            if let Some(v) = uncovered {
+                return Err(ctx.err("spec.waypoint_quantizer", format!("has no cell containing {v}")));
+            }
+            Goal::Sequence { targets, repeat: rs.repeat }
+        }
+    };
+    let safe = match &rs.safe {
+        Some(b) => region(ctx, "spec.safe", b, state_set)?,
+        None => state_set.clone(),
+    };
+    let obstacles = rs
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, b)| region(ctx, &format!("spec.obstacles[{i}]"), b, state_set))
+        .collect::<Result<Vec<_>>>()?;
+    let synthesis = match rs.synthesis {
+        RawSynthesis::Sound => SynthesisKind::Sound,
+        RawSynthesis::Plan => SynthesisKind::Plan,
+    };
+    if synthesis == SynthesisKind::Plan && matches!(goal, Goal::Safety) {
+        return Err(ctx.err(
+            "spec.synthesis",
+            "\"plan\" searches paths through waypoints; use \"sound\" for kind = \"safety\"",
+        ));
+    }
+    let spec = Spec { goal, safe, obstacles };
+    let rounded = spec.round(partition).map_err(|e| match e {
+        Error::InvalidParameter { what, message } => {
+            let key = match rs.kind {
+                RawSpecKind::Reach => "spec.target".to_string(),
+                RawSpecKind::Paper => {
+                    format!("spec.pattern, waypoint {}", what.trim_start_matches("targets"))
+                }
+                _ => format!("spec.{what}"),
+            };
+            ctx.err(&key, message)
+        }
+        other => other,
+    })?;
+    Ok(WorldSpec { spec, rounded, initial_state: rs.initial_state.clone(), synthesis })
 }

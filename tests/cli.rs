@@ -14,11 +14,7 @@ fn paper_world_golden_counts_for_every_variant() {
     let literal = world("paper-delay-free-literal.toml");
     let literal_inadmissible = write_world(
         "literal-inadmissible.toml",
-        &variant(
-            "paper-delay-free-literal.toml",
-            "overflow = \"clip\"",
-            "overflow = \"inadmissible\"",
-        ),
+        &variant("paper-delay-free-literal.toml", "overflow = \"clip\"", "overflow = \"inadmissible\""),
     );
     let scalar = write_world(
         "scalar.toml",
@@ -37,11 +33,7 @@ fn paper_world_golden_counts_for_every_variant() {
     ];
     for (path, admissible, transitions, self_loops, is_sound) in golden {
         let out = symbench(&["abstract", arg(path), "--json"]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let j = json_of(&out);
         assert_eq!(j["cells"], 25, "{path:?}");
         assert_eq!(j["inputs"], 25, "{path:?}");
@@ -61,18 +53,10 @@ fn paper_world_golden_counts_for_every_variant() {
 fn fine_worlds_golden_counts() {
     for (name, cells, transitions) in [
         ("arm-log-fine.toml", 3721, GOLDEN_LOG_FINE_TRANSITIONS),
-        (
-            "arm-uniform-fine.toml",
-            1681,
-            GOLDEN_UNIFORM_FINE_TRANSITIONS,
-        ),
+        ("arm-uniform-fine.toml", 1681, GOLDEN_UNIFORM_FINE_TRANSITIONS),
     ] {
         let out = symbench(&["abstract", arg(&world(name)), "--json"]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let j = json_of(&out);
         assert_eq!(j["cells"], cells, "{name}");
         assert_eq!(j["transitions"], transitions, "{name}");
@@ -84,30 +68,21 @@ const GOLDEN_UNIFORM_FINE_TRANSITIONS: u64 = 172_887;
 
 #[test]
 fn checker_finds_no_violation_on_sound_worlds() {
-    for (name, samples) in [
-        ("paper-delay-free.toml", "16"),
-        ("arm-log-fine.toml", "1"),
-        ("arm-uniform-fine.toml", "1"),
-    ] {
+    for (name, samples) in
+        [("paper-delay-free.toml", "16"), ("arm-log-fine.toml", "1"), ("arm-uniform-fine.toml", "1")]
+    {
         let out = symbench(&["check", arg(&world(name)), "--samples", samples, "--json"]);
         let j = json_of(&out);
         assert_eq!(j["violations"], 0, "{name}: {j}");
         assert!(j["pairs_checked"].as_u64().unwrap_or(0) > 0);
-        assert!(
-            j["points_checked"].as_u64().unwrap_or(0)
-                >= j["pairs_checked"].as_u64().unwrap_or(0) * 10
-        );
+        assert!(j["points_checked"].as_u64().unwrap_or(0) >= j["pairs_checked"].as_u64().unwrap_or(0) * 10);
         assert_eq!(out.status.code(), Some(0), "{name}");
     }
 }
 
 #[test]
 fn checker_refutes_the_literal_world() {
-    let out = symbench(&[
-        "check",
-        arg(&world("paper-delay-free-literal.toml")),
-        "--json",
-    ]);
+    let out = symbench(&["check", arg(&world("paper-delay-free-literal.toml")), "--json"]);
     assert_eq!(out.status.code(), Some(1));
     let j = json_of(&out);
     assert!(j["violations"].as_u64().unwrap_or(0) > 0, "{j}");
@@ -122,12 +97,8 @@ fn checker_refutes_the_literal_world() {
 /// tight (`e^{mu tau}` with the log-norm bound mu = 1), even with SCOTS overflow semantics.
 #[test]
 fn checker_refutes_the_paper_radius_with_a_tight_factor() {
-    let text = variant(
-        "paper-delay-free-literal.toml",
-        "lipschitz = 6.0",
-        "lipschitz = 1.0",
-    )
-    .replace("overflow = \"clip\"", "overflow = \"inadmissible\"");
+    let text = variant("paper-delay-free-literal.toml", "lipschitz = 6.0", "lipschitz = 1.0")
+        .replace("overflow = \"clip\"", "overflow = \"inadmissible\"");
     let path = write_world("tight.toml", &text);
     let out = symbench(&["check", arg(&path), "--json"]);
     assert_eq!(out.status.code(), Some(1));
@@ -144,28 +115,15 @@ fn human_check_output_prints_counterexamples() {
     assert_eq!(out.status.code(), Some(1));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("UNSOUND"), "{text}");
-    assert!(
-        text.contains("left the domain") || text.contains("unlisted"),
-        "{text}"
-    );
+    assert!(text.contains("left the domain") || text.contains("unlisted"), "{text}");
 }
 
 #[test]
 fn export_is_complete_and_consistent() {
     let dir = temp_dir("export");
     let file = dir.join("paper.json");
-    let out = symbench(&[
-        "abstract",
-        arg(&world("paper-delay-free.toml")),
-        "--json",
-        "--export",
-        arg(&file),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = symbench(&["abstract", arg(&world("paper-delay-free.toml")), "--json", "--export", arg(&file)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary = json_of(&out);
     let text = std::fs::read_to_string(&file).expect("export written");
     let e: serde_json::Value = serde_json::from_str(&text).expect("export is JSON");
@@ -180,18 +138,9 @@ fn export_is_complete_and_consistent() {
     assert_eq!(e["inputs"].as_array().expect("inputs").len(), 25);
     assert_eq!(e["inputs"][0], serde_json::json!([-2.4]));
     let rows = e["transitions"].as_array().expect("transitions");
-    assert_eq!(
-        rows.len() as u64,
-        summary["admissible_pairs"].as_u64().expect("count")
-    );
-    let total: usize = rows
-        .iter()
-        .map(|r| r[2].as_array().expect("succ").len())
-        .sum();
-    assert_eq!(
-        total as u64,
-        summary["transitions"].as_u64().expect("count")
-    );
+    assert_eq!(rows.len() as u64, summary["admissible_pairs"].as_u64().expect("count"));
+    let total: usize = rows.iter().map(|r| r[2].as_array().expect("succ").len()).sum();
+    assert_eq!(total as u64, summary["transitions"].as_u64().expect("count"));
     // No temporary file is left beside the export.
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
         .expect("dir")
@@ -203,12 +152,8 @@ fn export_is_complete_and_consistent() {
 
 #[test]
 fn unwritable_export_is_an_error_before_work() {
-    let out = symbench(&[
-        "abstract",
-        arg(&world("paper-delay-free.toml")),
-        "--export",
-        "/nonexistent-dir/x.json",
-    ]);
+    let out =
+        symbench(&["abstract", arg(&world("paper-delay-free.toml")), "--export", "/nonexistent-dir/x.json"]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/nonexistent-dir/x.json"), "{err}");
@@ -219,41 +164,13 @@ fn unwritable_export_is_an_error_before_work() {
 fn bad_worlds_get_clear_errors() {
     let base = "paper-delay-free.toml";
     let cases: Vec<(&str, String, &str)> = vec![
-        (
-            "misspelled key",
-            variant(base, "eta = 0.2, a = 0.4", "etaa = 0.2, a = 0.4"),
-            "etaa",
-        ),
-        (
-            "missing key",
-            variant(base, "tau_secs = 0.2\n", ""),
-            "tau_secs",
-        ),
-        (
-            "eta above 1",
-            variant(base, "eta = 0.2, a = 0.4", "eta = 1.5, a = 0.4"),
-            "state.quantizer.eta",
-        ),
-        (
-            "eta zero",
-            variant(base, "eta = 0.2, a = 0.4", "eta = 0.0, a = 0.4"),
-            "state.quantizer.eta",
-        ),
-        (
-            "inverted interval",
-            variant(base, "lo = [-1.0, -1.0]", "lo = [1.0, -1.0]"),
-            "state.hi",
-        ),
-        (
-            "empty interval",
-            variant(base, "lo = [-2.5]", "lo = [2.5]"),
-            "input.hi",
-        ),
-        (
-            "negative tau",
-            variant(base, "tau_secs = 0.2", "tau_secs = -0.2"),
-            "abstraction.tau_secs",
-        ),
+        ("misspelled key", variant(base, "eta = 0.2, a = 0.4", "etaa = 0.2, a = 0.4"), "etaa"),
+        ("missing key", variant(base, "tau_secs = 0.2\n", ""), "tau_secs"),
+        ("eta above 1", variant(base, "eta = 0.2, a = 0.4", "eta = 1.5, a = 0.4"), "state.quantizer.eta"),
+        ("eta zero", variant(base, "eta = 0.2, a = 0.4", "eta = 0.0, a = 0.4"), "state.quantizer.eta"),
+        ("inverted interval", variant(base, "lo = [-1.0, -1.0]", "lo = [1.0, -1.0]"), "state.hi"),
+        ("empty interval", variant(base, "lo = [-2.5]", "lo = [2.5]"), "input.hi"),
+        ("negative tau", variant(base, "tau_secs = 0.2", "tau_secs = -0.2"), "abstraction.tau_secs"),
         (
             "unknown quantizer",
             variant(base, "kind = \"logarithmic\"", "kind = \"logarithmc\""),
@@ -261,18 +178,10 @@ fn bad_worlds_get_clear_errors() {
         ),
         (
             "unknown growth bound",
-            variant(
-                base,
-                "growth_bound = \"metzler\"",
-                "growth_bound = \"metzlr\"",
-            ),
+            variant(base, "growth_bound = \"metzler\"", "growth_bound = \"metzlr\""),
             "metzler",
         ),
-        (
-            "unknown overflow",
-            variant(base, "overflow = \"inadmissible\"", "overflow = \"drop\""),
-            "clip",
-        ),
+        ("unknown overflow", variant(base, "overflow = \"inadmissible\"", "overflow = \"drop\""), "clip"),
         (
             "too large for ids",
             variant(
@@ -284,21 +193,13 @@ fn bad_worlds_get_clear_errors() {
         ),
         (
             "scalar without lipschitz",
-            variant(
-                base,
-                "growth_bound = \"metzler\"",
-                "growth_bound = \"scalar\"",
-            ),
+            variant(base, "growth_bound = \"metzler\"", "growth_bound = \"scalar\""),
             "abstraction.lipschitz",
         ),
         (
             "paper radius from the centre",
-            variant(
-                base,
-                "growth_bound = \"metzler\"",
-                "growth_bound = \"paper\"\nlipschitz = 6.0",
-            )
-            .replace("nominal_start = \"q\"", "nominal_start = \"centre\""),
+            variant(base, "growth_bound = \"metzler\"", "growth_bound = \"paper\"\nlipschitz = 6.0")
+                .replace("nominal_start = \"q\"", "nominal_start = \"centre\""),
             "abstraction.nominal_start",
         ),
         (
@@ -306,11 +207,7 @@ fn bad_worlds_get_clear_errors() {
             variant(base, "eta = 0.2, a = 0.4", "eta = 0.2, a = 0.4, d = 0.48"),
             "state.quantizer.a",
         ),
-        (
-            "wrong dimension",
-            variant(base, "lo = [-1.0, -1.0]", "lo = [-1.0]"),
-            "state.lo",
-        ),
+        ("wrong dimension", variant(base, "lo = [-1.0, -1.0]", "lo = [-1.0]"), "state.lo"),
         ("not toml", "this is [not toml".to_string(), "TOML"),
     ];
     for (what, text, key) in cases {
@@ -318,17 +215,147 @@ fn bad_worlds_get_clear_errors() {
         let out = symbench(&["abstract", arg(&path)]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{what}: {err}");
-        assert!(
-            err.contains("bad.toml"),
-            "{what}: message does not name the file: {err}"
-        );
-        assert!(
-            err.contains(key),
-            "{what}: message does not name {key}: {err}"
-        );
+        assert!(err.contains("bad.toml"), "{what}: message does not name the file: {err}");
+        assert!(err.contains(key), "{what}: message does not name {key}: {err}");
         assert!(!err.contains("panicked"), "{what}: {err}");
     }
     let out = symbench(&["check", "/nonexistent/world.toml"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/world.toml"));
+}
+
+#[test]
+fn run_without_a_world_meets_the_paper_specification() {
+    let out = symbench(&["run", "--plant", "ode", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["world"], "arm-log-fine");
+    for key in ["cells", "inputs", "transitions", "build_secs"] {
+        assert!(j["abstraction"][key].is_number(), "abstraction.{key}");
+    }
+    for key in ["winning_cells", "synth_secs"] {
+        assert!(j["synthesis"][key].is_number(), "synthesis.{key}");
+    }
+    assert_eq!(j["synthesis"]["kind"], "sound");
+    assert_eq!(j["synthesis"]["initial_winning"], true);
+    assert_eq!(j["synthesis"]["guaranteed"], true);
+    let sim = &j["simulation"];
+    assert_eq!(sim["plant"], "ode");
+    assert_eq!(sim["spec_met"], true);
+    assert_eq!(sim["outcome"], "met");
+    assert_eq!(sim["waypoints_reached"], 12);
+    assert!(sim["completion_secs"].as_f64().unwrap_or(0.0) > 0.0);
+    assert!(sim["steps"].as_u64().unwrap_or(0) > 0);
+    assert!(sim["cells_visited"].as_u64().unwrap_or(0) > 1);
+}
+
+#[test]
+fn built_in_world_equals_the_shipped_file() {
+    let a = json_of(&symbench(&["run", "--json"]));
+    let b = json_of(&symbench(&["run", arg(&world("arm-log-fine.toml")), "--json"]));
+    assert_eq!(a["abstraction"]["transitions"], b["abstraction"]["transitions"]);
+    assert_eq!(a["simulation"]["completion_secs"], b["simulation"]["completion_secs"]);
+    assert_eq!(a["simulation"]["cells_visited"], b["simulation"]["cells_visited"]);
+}
+
+/// Golden closed-loop results of the shipped sound worlds on the ODE plant. Regenerate with
+/// `cargo run --release -- run WORLD --plant ode --json`.
+#[test]
+fn shipped_sound_worlds_meet_the_specification() {
+    for (name, steps, cells_visited) in [("arm-log-fine.toml", 49, 42), ("arm-uniform-fine.toml", 50, 40)] {
+        let out = symbench(&["run", arg(&world(name)), "--plant", "ode", "--json"]);
+        assert_eq!(out.status.code(), Some(0), "{name}");
+        let j = json_of(&out);
+        assert_eq!(j["simulation"]["steps"], steps, "{name}");
+        assert_eq!(j["simulation"]["cells_visited"], cells_visited, "{name}");
+    }
+}
+
+#[test]
+fn paper_world_has_no_sound_controller_and_says_so() {
+    let out = symbench(&["synth", arg(&world("paper-delay-free.toml")), "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let j = json_of(&out);
+    assert_eq!(j["initial_winning"], false);
+    assert_eq!(j["modes"], 12);
+    assert!(j["winning_cells"].is_number() && j["synth_secs"].is_number());
+    let out = symbench(&["run", arg(&world("paper-delay-free.toml"))]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("no controller exists from the initial state"), "{text}");
+}
+
+#[test]
+fn paper_plan_is_reported_as_a_plan() {
+    let out = symbench(&["run", arg(&world("paper-delay-free-plan.toml")), "--json"]);
+    let j = json_of(&out);
+    assert_eq!(j["synthesis"]["kind"], "plan");
+    assert_eq!(j["synthesis"]["guaranteed"], false);
+    assert_eq!(j["synthesis"]["initial_winning"], true);
+    // Whatever the plan does in closed loop, the exit code follows the outcome.
+    let met = j["simulation"]["spec_met"] == true;
+    assert_eq!(out.status.code(), Some(if met { 0 } else { 1 }));
+    let text = String::from_utf8_lossy(&symbench(&["run", arg(&world("paper-delay-free-plan.toml"))]).stdout)
+        .to_string();
+    assert!(text.contains("PLAN (not a guarantee"), "{text}");
+}
+
+#[test]
+fn controller_export_lists_inputs_per_mode() {
+    let dir = temp_dir("controller");
+    let file = dir.join("controller.json");
+    let out = symbench(&["synth", arg(&world("arm-uniform-fine.toml")), "--export", arg(&file)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).expect("written")).expect("json");
+    assert_eq!(c["format"], "symbench-controller");
+    assert_eq!(c["guaranteed"], true);
+    let modes = c["modes"].as_array().expect("modes");
+    assert_eq!(modes.len(), 12);
+    for mode in modes {
+        for cell in mode["cells"].as_array().expect("cells") {
+            let v = cell["steps_to_go"].as_u64().expect("value");
+            if v > 0 {
+                let inputs = cell["inputs"].as_array().expect("inputs");
+                assert!(!inputs.is_empty(), "winning cell without inputs: {cell}");
+                assert!(inputs.iter().all(|i| i["steps_to_go"].as_u64().unwrap_or(u64::MAX) <= v));
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_specifications_get_clear_errors() {
+    let base = "arm-uniform-fine.toml";
+    let sequence = |targets: &str| {
+        variant(
+            base,
+            "kind = \"paper\"\ninitial_state = [-0.48, 0.0]\nphi = 0.48",
+            &format!("kind = \"sequence\"\ninitial_state = [-0.48, 0.0]\ntargets = {targets}"),
+        )
+    };
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("waypoint outside X", sequence("[{ lo = [2.0, 2.0], hi = [3.0, 3.0] }]"), "spec.targets[0]"),
+        (
+            "empty target after rounding",
+            sequence("[{ lo = [0.0, 0.0], hi = [0.01, 0.5], label = \"thin\" }]"),
+            "thin",
+        ),
+        (
+            "initial state outside X",
+            variant(base, "initial_state = [-0.48, 0.0]", "initial_state = [-1.5, 0.0]"),
+            "spec.initial_state",
+        ),
+        ("paper waypoint outside X", variant(base, "phi = 0.48", "phi = 1.5"), "spec.phi"),
+        ("unknown spec kind", variant(base, "kind = \"paper\"", "kind = \"reachh\""), "sequence"),
+        ("unknown synthesis", variant(base, "synthesis = \"sound\"", "synthesis = \"greedy\""), "plan"),
+        ("unknown motion", variant(base, "phi = 0.48", "phi = 0.48\npattern = [\"S3\"]"), "spec.pattern"),
+    ];
+    for (what, text, key) in cases {
+        let path = write_world("badspec.toml", &text);
+        let out = symbench(&["run", arg(&path), "--plant", "ode"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains("badspec.toml") && err.contains(key), "{what}: {err}");
+    }
 }

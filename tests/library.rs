@@ -6,8 +6,12 @@ mod common;
 use proptest::prelude::*;
 use symbench::abstraction::{Abstraction, InputId, Overapproximation};
 use symbench::check::related_cells;
+use symbench::controller::Controller;
 use symbench::grid::CellId;
 use symbench::math::{Rk4, SplitMix64};
+use symbench::plant::OdePlant;
+use symbench::sim::{self, EventKind, Loop, SimParams};
+use symbench::synth;
 use symbench::world::World;
 
 fn load(name: &str) -> World {
@@ -15,10 +19,7 @@ fn load(name: &str) -> World {
 }
 
 fn build_with_threads(world: &World, threads: usize) -> Abstraction {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("pool");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
     pool.install(|| {
         let over = Overapproximation::new(
             &world.partition,
@@ -98,3 +99,109 @@ proptest! {
 static FINE: std::sync::LazyLock<World> = std::sync::LazyLock::new(|| load("arm-log-fine.toml"));
 static FINE_ABSTRACTION: std::sync::LazyLock<Abstraction> =
     std::sync::LazyLock::new(|| build_with_threads(&FINE, 2));
+
+fn synthesized(name: &str) -> (World, Abstraction, Controller) {
+    let world = load(name);
+    let abstraction = build_with_threads(&world, 2);
+    let spec = world.spec.as_ref().expect("spec");
+    let controller = Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis);
+    (world, abstraction, controller)
+}
+
+/// Every cell the safety game declares winning has an input whose successors are all winning
+/// (the winning set is a fixed point of the safety operator), on the arm's real abstractions.
+#[test]
+fn safety_winning_sets_are_closed() {
+    // The 25-cell abstraction is too coarse to keep any cell invariant, even with all of X safe:
+    // from every cell some reach box leaves the domain [-0.9, 0.9]^2 or meets a losing cell.
+    let paper = load("paper-delay-free.toml");
+    let paper_abstraction = build_with_threads(&paper, 2);
+    let all_safe = vec![true; paper.partition.n_cells()];
+    assert_eq!(
+        symbench::spec::count(&synth::safety(&paper_abstraction, &all_safe)),
+        GOLDEN_PAPER_SAFETY_WINNING
+    );
+    for name in ["arm-uniform-fine.toml", "arm-log-fine.toml"] {
+        let world = load(name);
+        let abstraction = build_with_threads(&world, 2);
+        // X without the cells right of x1 = 0.6, where the arm is pushed against gravity.
+        let safe: Vec<bool> =
+            world.partition.cell_ids().map(|c| world.partition.cell(c).hi[0] <= 0.6).collect();
+        let winning = synth::safety(&abstraction, &safe);
+        assert!(winning.iter().any(|w| *w), "{name}");
+        for cell in world.partition.cell_ids() {
+            if winning[cell.index()] {
+                assert!(safe[cell.index()]);
+                assert!(
+                    !synth::safe_inputs(&abstraction, &winning, cell).is_empty(),
+                    "{name}: cell {cell:?}"
+                );
+            } else if safe[cell.index()] {
+                // Maximality: a losing safe cell has no input keeping it inside the winning set.
+                assert!(synth::safe_inputs(&abstraction, &winning, cell).is_empty(), "{name}: cell {cell:?}");
+            }
+        }
+    }
+}
+
+const GOLDEN_PAPER_SAFETY_WINNING: usize = 0;
+
+/// Along the controller's moves the worst-case steps-to-go strictly decrease until the target, in
+/// every mode and from every winning cell.
+#[test]
+fn controller_moves_strictly_decrease_the_worst_case_value() {
+    let (world, abstraction, controller) = synthesized("arm-log-fine.toml");
+    assert_eq!(controller.n_modes(), 12);
+    for (mode, stage) in controller.stages.iter().enumerate() {
+        for cell in world.partition.cell_ids() {
+            let Some(v) = stage.value[cell.index()] else { continue };
+            if v == 0 {
+                assert!(stage.target[cell.index()]);
+                continue;
+            }
+            let (input, next) = controller
+                .choose(&abstraction, &world.inputs, mode, cell)
+                .expect("winning cell has an input");
+            assert_eq!(next, v, "the chosen input realises the value");
+            for succ in abstraction.post(cell, input) {
+                let w = stage.value[succ.index()].expect("successor winning");
+                assert!(w < v, "mode {mode}: {cell:?} (v = {v}) -> {succ:?} (v = {w})");
+            }
+        }
+    }
+}
+
+/// The closed loop on the ODE plant keeps every sampled state in X and meets the specification.
+#[test]
+fn closed_loop_stays_in_the_state_set() {
+    for name in ["arm-log-fine.toml", "arm-uniform-fine.toml"] {
+        let (world, abstraction, controller) = synthesized(name);
+        let spec = world.spec.as_ref().expect("spec");
+        let mut plant = OdePlant::new(world.system.dynamics(), &spec.initial_state, world.simulation.dt_secs)
+            .expect("plant");
+        let parts = Loop {
+            partition: &world.partition,
+            state_set: &world.state_set,
+            abstraction: &abstraction,
+            inputs: &world.inputs,
+            controller: &controller,
+        };
+        let params =
+            SimParams { tau_secs: world.abstraction.tau_secs, horizon_secs: world.simulation.horizon_secs };
+        let trace = sim::run(&parts, &mut plant, &params).expect("runs");
+        assert!(trace.spec_met(), "{name}: {:?}", trace.outcome);
+        assert!(trace.steps.iter().all(|s| world.state_set.contains(&s.x)), "{name}");
+        assert_eq!(
+            trace.samples.len(),
+            (trace.steps.len() - 1) * 200,
+            "{name}: 200 physics steps per period"
+        );
+        let reached =
+            trace.events.iter().filter(|e| matches!(e.kind, EventKind::WaypointReached { .. })).count();
+        assert_eq!(reached, 12, "{name}");
+        // Deterministic across thread counts: the same controller from a one-thread build.
+        let one = build_with_threads(&world, 1);
+        let c1 = Controller::synthesize(&one, &spec.rounded, spec.synthesis);
+        assert_eq!(c1.stages, controller.stages, "{name}");
+    }
+}

@@ -1,0 +1,353 @@
+//! Controllers with modes: which waypoint is next. A sound controller maps each winning cell of
+//! the current mode to inputs that strictly decrease the worst-case steps-to-go (SCOTS's static
+//! controller, one per mode, chained as a backward sequence of reach games); a plan follows an
+//! existential shortest path and guarantees nothing. Sees only cell and input ids.
+
+use std::time::Instant;
+
+use crate::abstraction::{Abstraction, InputId, InputSet};
+use crate::grid::CellId;
+use crate::spec::{AbstractSpec, CellMask, count};
+use crate::synth::{best_case, plan_distance, reach, safe_inputs, safety, worst_case};
+
+/// How the controller was obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SynthesisKind {
+    /// Game-theoretically sound: safety (Algorithm 1) or reach games (Algorithm 2) per mode.
+    Sound,
+    /// The paper-like existential plan (THEORY.md 7.13): a shortest path through the waypoints,
+    /// re-planned at every sampling instant. Not a guarantee.
+    Plan,
+}
+
+impl SynthesisKind {
+    /// The name used in worlds and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            SynthesisKind::Sound => "sound",
+            SynthesisKind::Plan => "plan",
+        }
+    }
+}
+
+/// One mode of the controller: the target that completes it and the steps-to-go of every cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stage {
+    /// The waypoint's label.
+    pub label: String,
+    /// Cells that complete the stage: inside the waypoint, and winning for the next stage.
+    pub target: CellMask,
+    /// Worst-case (sound) or shortest existential (plan) steps to the target; `None` outside the
+    /// stage's domain. For safety: `Some(0)` on the winning set.
+    pub value: Vec<Option<u32>>,
+}
+
+impl Stage {
+    /// The cells with a value.
+    pub fn domain_size(&self) -> usize {
+        self.value.iter().filter(|v| v.is_some()).count()
+    }
+}
+
+/// A controller with one mode per waypoint (one mode for safety).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller {
+    /// How it was synthesized.
+    pub kind: SynthesisKind,
+    /// Whether the goal is safety (one mode, no targets).
+    pub safety: bool,
+    /// Whether the waypoint sequence repeats.
+    pub repeat: bool,
+    /// The modes, in the order they are visited.
+    pub stages: Vec<Stage>,
+    /// Cells that are never entered.
+    pub avoid: CellMask,
+    /// Outer iterations of the repeat fixed point (1 without repeat).
+    pub iterations: usize,
+    /// Wall-clock seconds of the synthesis.
+    pub synth_secs: f64,
+}
+
+/// The synthesis's figures.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SynthesisStats {
+    /// `sound` or `plan`.
+    pub kind: &'static str,
+    /// Whether the result is a guarantee (sound synthesis on a sound abstraction is; a plan never is).
+    pub guaranteed: bool,
+    /// Cells winning in the first mode.
+    pub winning_cells: usize,
+    /// Number of modes.
+    pub modes: usize,
+    /// Cells winning per mode.
+    pub winning_per_mode: Vec<usize>,
+    /// Target cells per mode.
+    pub target_cells_per_mode: Vec<usize>,
+    /// Outer iterations of the repeat fixed point.
+    pub iterations: usize,
+    /// Wall-clock seconds.
+    pub synth_secs: f64,
+}
+
+impl Controller {
+    /// Synthesizes a controller for the rounded specification.
+    pub fn synthesize(abstraction: &Abstraction, spec: &AbstractSpec, kind: SynthesisKind) -> Controller {
+        let start = Instant::now();
+        let n_cells = abstraction.n_cells();
+        if spec.safety {
+            let safe: CellMask = spec.avoid.iter().map(|a| !a).collect();
+            let winning = safety(abstraction, &safe);
+            let stage = Stage {
+                label: "safe".into(),
+                target: vec![false; n_cells],
+                value: winning.iter().map(|w| w.then_some(0)).collect(),
+            };
+            return Controller {
+                kind: SynthesisKind::Sound,
+                safety: true,
+                repeat: false,
+                stages: vec![stage],
+                avoid: spec.avoid.clone(),
+                iterations: 1,
+                synth_secs: start.elapsed().as_secs_f64(),
+            };
+        }
+        let solve = |target: &[bool]| match kind {
+            SynthesisKind::Sound => reach(abstraction, target, &spec.avoid),
+            SynthesisKind::Plan => plan_distance(abstraction, target, &spec.avoid),
+        };
+        // Backward chain: stage k reaches T_k ∩ dom(stage k+1). With `repeat`, the last stage must
+        // end in dom(stage 0); iterate until that domain stops shrinking (a greatest fixed point).
+        let mut first_domain: CellMask = vec![true; n_cells];
+        let mut iterations = 0;
+        let stages = loop {
+            iterations += 1;
+            let mut stages: Vec<Stage> = Vec::with_capacity(spec.targets.len());
+            let mut after: CellMask = if spec.repeat { first_domain.clone() } else { vec![true; n_cells] };
+            for (target, label) in spec.targets.iter().zip(&spec.labels).rev() {
+                let effective: CellMask = target.iter().zip(&after).map(|(t, a)| *t && *a).collect();
+                let value = solve(&effective);
+                after = value.iter().map(Option::is_some).collect();
+                stages.push(Stage { label: label.clone(), target: effective, value });
+            }
+            stages.reverse();
+            if !spec.repeat {
+                break stages;
+            }
+            let domain: CellMask = stages[0].value.iter().map(Option::is_some).collect();
+            if domain == first_domain {
+                break stages;
+            }
+            first_domain = domain;
+        };
+        Controller {
+            kind,
+            safety: false,
+            repeat: spec.repeat,
+            stages,
+            avoid: spec.avoid.clone(),
+            iterations,
+            synth_secs: start.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Number of modes.
+    pub fn n_modes(&self) -> usize {
+        self.stages.len()
+    }
+
+    /// The steps-to-go of a cell in a mode.
+    pub fn value(&self, mode: usize, cell: CellId) -> Option<u32> {
+        self.stages.get(mode).and_then(|s| s.value[cell.index()])
+    }
+
+    /// Whether the cell completes the mode's waypoint.
+    pub fn completes(&self, mode: usize, cell: CellId) -> bool {
+        self.stages.get(mode).is_some_and(|s| s.target[cell.index()])
+    }
+
+    /// The inputs the controller allows at a cell in a mode, with the steps-to-go each leads to
+    /// (`1 + ` worst-case successor value for a sound controller, `1 + ` best-case for a plan),
+    /// ascending by input. For safety: the safe inputs, with value 0.
+    pub fn allowed_inputs(
+        &self,
+        abstraction: &Abstraction,
+        mode: usize,
+        cell: CellId,
+    ) -> Vec<(InputId, u32)> {
+        let Some(stage) = self.stages.get(mode) else {
+            return Vec::new();
+        };
+        let Some(here) = stage.value[cell.index()] else {
+            return Vec::new();
+        };
+        if self.safety {
+            let winning: CellMask = stage.value.iter().map(Option::is_some).collect();
+            return safe_inputs(abstraction, &winning, cell).into_iter().map(|u| (u, 0)).collect();
+        }
+        abstraction
+            .admissible_inputs(cell)
+            .filter_map(|u| {
+                let v = match self.kind {
+                    SynthesisKind::Sound => worst_case(abstraction, &stage.value, cell, u)?,
+                    SynthesisKind::Plan => best_case(abstraction, &stage.value, cell, u)?,
+                };
+                (v < here).then_some((u, v + 1))
+            })
+            .collect()
+    }
+
+    /// The input applied at a cell in a mode: least steps-to-go, then the smallest |u| (infinity
+    /// norm), then the lowest id. `None` if the cell is outside the mode's domain.
+    pub fn choose(
+        &self,
+        abstraction: &Abstraction,
+        inputs: &InputSet,
+        mode: usize,
+        cell: CellId,
+    ) -> Option<(InputId, u32)> {
+        let magnitude = |u: InputId| inputs.input(u).iter().map(|v| v.abs()).fold(0.0, f64::max);
+        self.allowed_inputs(abstraction, mode, cell)
+            .into_iter()
+            .min_by(|a, b| a.1.cmp(&b.1).then(magnitude(a.0).total_cmp(&magnitude(b.0))).then(a.0.cmp(&b.0)))
+    }
+
+    /// The synthesis's figures.
+    pub fn stats(&self) -> SynthesisStats {
+        SynthesisStats {
+            kind: self.kind.name(),
+            guaranteed: self.kind == SynthesisKind::Sound,
+            winning_cells: self.stages.first().map_or(0, Stage::domain_size),
+            modes: self.n_modes(),
+            winning_per_mode: self.stages.iter().map(Stage::domain_size).collect(),
+            target_cells_per_mode: self.stages.iter().map(|s| count(&s.target)).collect(),
+            iterations: self.iterations,
+            synth_secs: self.synth_secs,
+        }
+    }
+
+    /// Writes the controller as JSON: per mode, each winning cell's allowed inputs and steps-to-go.
+    pub fn export_json(
+        &self,
+        out: &mut dyn std::io::Write,
+        abstraction: &Abstraction,
+        inputs: &InputSet,
+    ) -> std::io::Result<()> {
+        let modes: Vec<serde_json::Value> = self
+            .stages
+            .iter()
+            .enumerate()
+            .map(|(mode, stage)| {
+                let cells: Vec<serde_json::Value> = (0..abstraction.n_cells() as u32)
+                    .map(CellId)
+                    .filter_map(|cell| {
+                        let value = stage.value[cell.index()]?;
+                        let allowed: Vec<serde_json::Value> = self
+                            .allowed_inputs(abstraction, mode, cell)
+                            .into_iter()
+                            .map(|(u, v)| serde_json::json!({"input": u.0, "u": inputs.input(u), "steps_to_go": v}))
+                            .collect();
+                        Some(serde_json::json!({"cell": cell.0, "steps_to_go": value, "target": stage.target[cell.index()], "inputs": allowed}))
+                    })
+                    .collect();
+                serde_json::json!({"mode": mode, "waypoint": stage.label, "cells": cells})
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "format": "symbench-controller",
+            "version": 1,
+            "kind": self.kind.name(),
+            "guaranteed": self.kind == SynthesisKind::Sound,
+            "safety": self.safety,
+            "repeat": self.repeat,
+            "modes": modes,
+        });
+        serde_json::to_writer(&mut *out, &doc)?;
+        writeln!(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quantize::{CellSet, Quantizer};
+
+    fn game() -> Abstraction {
+        // As in synth.rs's hand-solved game.
+        Abstraction::from_transitions(
+            6,
+            2,
+            &[
+                (0, 0, vec![0]),
+                (1, 0, vec![0]),
+                (2, 0, vec![0, 1]),
+                (2, 1, vec![0, 2]),
+                (3, 0, vec![3]),
+                (3, 1, vec![0, 3]),
+                (4, 0, vec![2, 5]),
+                (4, 1, vec![1]),
+            ],
+        )
+        .expect("valid game")
+    }
+
+    fn spec(targets: &[&[usize]], repeat: bool) -> AbstractSpec {
+        AbstractSpec {
+            avoid: vec![false; 6],
+            targets: targets.iter().map(|t| (0..6).map(|i| t.contains(&i)).collect()).collect(),
+            labels: (0..targets.len()).map(|i| format!("T{i}")).collect(),
+            repeat,
+            safety: false,
+        }
+    }
+
+    fn inputs() -> InputSet {
+        let axis = Quantizer::uniform(1.0).expect("valid").axis(-0.5, 1.5, CellSet::LevelsInX);
+        InputSet::product(&[axis.expect("axis")]).expect("inputs")
+    }
+
+    #[test]
+    fn sequence_chains_backwards() {
+        let g = game();
+        // T0 = {1}, then T1 = {0}: stage 0 may only end in cells winning for stage 1.
+        let c = Controller::synthesize(&g, &spec(&[&[1], &[0]], false), SynthesisKind::Sound);
+        assert_eq!(c.stages[1].value, vec![Some(0), Some(1), Some(2), None, Some(2), None]);
+        assert_eq!(c.stages[0].value, vec![None, Some(0), None, None, Some(1), None]);
+        assert_eq!(c.choose(&g, &inputs(), 0, CellId(4)), Some((InputId(1), 1)));
+        // T0 = {3} is not winning for stage 1 (a trap), so nothing wins stage 0.
+        let c = Controller::synthesize(&g, &spec(&[&[3], &[0]], false), SynthesisKind::Sound);
+        assert_eq!(c.stats().winning_cells, 0);
+        // The plan accepts cell 3 (its input 1 may reach 0).
+        let p = Controller::synthesize(&g, &spec(&[&[3], &[0]], false), SynthesisKind::Plan);
+        assert_eq!(p.stages[0].value[3], Some(0));
+        assert!(!p.stats().guaranteed);
+    }
+
+    #[test]
+    fn repeat_is_a_greatest_fixed_point() {
+        let g = game();
+        // {1} then {0} forever: from 0 nothing leads back to 1, so the cycle is not winnable.
+        let c = Controller::synthesize(&g, &spec(&[&[1], &[0]], true), SynthesisKind::Sound);
+        assert_eq!(c.stats().winning_cells, 0);
+        // {0} forever is winnable from 0, 1, 2 and 4 (0 stays in 0).
+        let c = Controller::synthesize(&g, &spec(&[&[0]], true), SynthesisKind::Sound);
+        assert_eq!(c.stats().winning_per_mode, vec![4]);
+    }
+
+    #[test]
+    fn ties_prefer_small_inputs() {
+        // Two inputs with the same worst case: the one nearer zero wins.
+        let g = Abstraction::from_transitions(2, 2, &[(1, 0, vec![0]), (1, 1, vec![0])]).expect("game");
+        let s = AbstractSpec {
+            avoid: vec![false; 2],
+            targets: vec![vec![true, false]],
+            labels: vec!["T".into()],
+            repeat: false,
+            safety: false,
+        };
+        let c = Controller::synthesize(&g, &s, SynthesisKind::Sound);
+        // inputs() has levels 0 and 1: input 0 is u = 0.
+        assert_eq!(c.choose(&g, &inputs(), 0, CellId(1)), Some((InputId(0), 1)));
+    }
+}
