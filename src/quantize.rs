@@ -400,6 +400,20 @@ mod tests {
     }
 
     #[test]
+    fn eq2_and_eq20_agree_on_a_hundred_thousand_points() {
+        let q = paper_log();
+        let axis = Quantizer::Logarithmic(q).axis(-40.0, 40.0, CellSet::LevelsInX).expect("axis");
+        let mut rng = crate::math::SplitMix64::new(2020);
+        for _ in 0..100_000 {
+            let z = rng.uniform(-30.0, 30.0);
+            let (q2, q20) = (q.quantize_eq2(z), q.quantize_eq20(z));
+            assert!((q2 - q20).abs() <= 1e-9 * q2.abs().max(1.0), "z = {z}: {q2} vs {q20}");
+            let j = axis.index_of(z).expect("inside");
+            assert!((axis.levels()[j] - q2).abs() <= 1e-9 * q2.abs().max(1.0), "z = {z}");
+        }
+    }
+
+    #[test]
     fn eta_d_and_eta_a_forms_agree() {
         let by_d = Logarithmic::from_eta_d(0.2, 0.48).expect("valid");
         let by_a = paper_log();
