@@ -722,3 +722,96 @@ pub fn export_json(
 fn json<T: serde::Serialize + ?Sized>(value: &T) -> String {
     serde_json::to_string(value).unwrap_or_else(|_| "null".into())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Arm;
+    use crate::quantize::{CellSet, Logarithmic, Quantizer};
+
+    fn paper_partition() -> Partition {
+        let q = Quantizer::Logarithmic(Logarithmic::from_eta_a(0.2, 0.4).expect("valid"));
+        let axis = q.axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
+        Partition::new(vec![axis.clone(), axis]).expect("partition")
+    }
+
+    fn paper_inputs() -> InputSet {
+        let axis = Quantizer::uniform(0.2).expect("valid").axis(-2.5, 2.5, CellSet::LevelsInX);
+        InputSet::product(&[axis.expect("axis")]).expect("inputs")
+    }
+
+    fn params(growth_bound: GrowthBound) -> AbstractionParams {
+        AbstractionParams {
+            tau_secs: 0.2,
+            nominal_substeps: 20,
+            nominal_start: NominalStart::Q,
+            growth_bound,
+            overflow: Overflow::Inadmissible,
+            disturbance: vec![0.0, 0.0],
+            integration_margin: 0.0,
+        }
+    }
+
+    /// THEORY.md 7.5: the deviation around q is theta1 |q_i| off the dead zone (0.18 for 0.72) and the
+    /// dead-zone half-width on it (0.4, not eq. (10)'s theta1 · 1 = 0.25).
+    #[test]
+    fn initial_radius_is_the_true_deviation_around_q() {
+        let (p, inputs) = (paper_partition(), paper_inputs());
+        let params = params(GrowthBound::Metzler);
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("valid");
+        let cell = p.cell(CellId(22)); // q = (0.72, 0)
+        let r0 = over.initial_radius(&cell, &cell.q);
+        assert!((r0[0] - 0.18).abs() < 1e-12 && (r0[1] - 0.4).abs() < 1e-12, "{r0:?}");
+        let centre = cell.centre();
+        let r_centre = over.initial_radius(&cell, &centre);
+        assert!((r_centre[0] - 0.15).abs() < 1e-12, "{r_centre:?}");
+    }
+
+    /// THEORY.md 8.2: eq. (10) with L1 = 6 gives 0.5976 for |q| = 0.72, 0.3984 for 0.48 and 0.8300 for 0.
+    #[test]
+    fn paper_radius_matches_the_printed_formula() {
+        let (p, inputs) = (paper_partition(), paper_inputs());
+        let params = params(GrowthBound::PaperLiteral { lipschitz: 6.0, theta1: vec![0.25, 0.25] });
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("valid");
+        let cell = p.cell(CellId(19)); // q = (0.48, 0.72)
+        let r = over.grown_radius(&cell, InputId(0), &[0.0, 0.0]);
+        assert!((r[0] - 0.3984).abs() < 1e-4 && (r[1] - 0.5976).abs() < 1e-4, "{r:?}");
+        let centre = p.cell(CellId(12));
+        let r = over.grown_radius(&centre, InputId(0), &[0.0, 0.0]);
+        assert!((r[0] - 0.8300).abs() < 1e-4, "{r:?}");
+    }
+
+    #[test]
+    fn metzler_radius_is_the_matrix_exponential() {
+        let (p, inputs) = (paper_partition(), paper_inputs());
+        let params = params(GrowthBound::Metzler);
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("valid");
+        let cell = p.cell(CellId(12));
+        let r = over.grown_radius(&cell, InputId(12), &[0.4, 0.4]);
+        // e^{0.2 L_M} (0.4, 0.4) with THEORY.md 8.2's matrix.
+        assert!((r[0] - 0.4 * (1.03579 + 0.17505)).abs() < 1e-4, "{r:?}");
+        assert!((r[1] - 0.4 * (0.34310 + 0.77321)).abs() < 1e-4, "{r:?}");
+    }
+
+    #[test]
+    fn boxes_leaving_the_domain_are_inadmissible_or_clipped() {
+        let (p, inputs) = (paper_partition(), paper_inputs());
+        let sound = params(GrowthBound::Metzler);
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &sound).expect("valid");
+        let outside = BoxN::new(vec![0.8, 0.0], vec![1.0, 0.1]);
+        assert_eq!(over.successors(&outside), Successors::Inadmissible);
+        let clip = AbstractionParams { overflow: Overflow::Clip, ..sound.clone() };
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &clip).expect("valid");
+        assert!(matches!(over.successors(&outside), Successors::Cells(_)));
+        let far = BoxN::new(vec![2.0, 2.0], vec![3.0, 3.0]);
+        assert_eq!(over.successors(&far), Successors::Inadmissible);
+    }
+
+    #[test]
+    fn from_transitions_rejects_bad_ids() {
+        assert!(Abstraction::from_transitions(2, 1, &[(0, 0, vec![2])]).is_err());
+        let a = Abstraction::from_transitions(2, 1, &[(0, 0, vec![1, 0, 1])]).expect("valid");
+        assert_eq!(a.post(CellId(0), InputId(0)), &[CellId(0), CellId(1)]);
+        assert_eq!(a.stats().self_loops, 1);
+    }
+}

@@ -15,7 +15,7 @@ use symbench::controller::{Controller, SynthesisKind};
 use symbench::grid::CellId;
 use symbench::plant::{OdePlant, Plant};
 use symbench::sim::{EventKind, Loop, SimParams};
-use symbench::world::World;
+use symbench::world::{World, WorldSpec};
 
 #[derive(Parser)]
 #[command(
@@ -282,14 +282,18 @@ struct Synthesized {
     initial_winning: bool,
 }
 
-fn synthesize(world: &World) -> Result<Synthesized, Failure> {
-    let Some(spec) = &world.spec else {
-        return Err(anyhow::anyhow!(
+fn world_spec(world: &World) -> Result<&WorldSpec, Failure> {
+    world.spec.as_ref().ok_or_else(|| {
+        anyhow::anyhow!(
             "{}: the world has no [spec] section; `synth` and `run` need one",
             world.file.display()
         )
-        .into());
-    };
+        .into()
+    })
+}
+
+fn synthesize(world: &World) -> Result<Synthesized, Failure> {
+    let spec = world_spec(world)?;
     let over =
         Overapproximation::new(&world.partition, world.system.dynamics(), &world.inputs, &world.abstraction)?;
     let abstraction = Abstraction::build(&over)?;
@@ -352,15 +356,15 @@ fn cmd_synth(path: &Path, as_json: bool, export: Option<&Path>) -> Result<ExitCo
         })?;
     }
     if as_json {
+        let synthesis = synthesis_json(&world, &s);
         let mut value = json!({
             "world": world.name,
             "abstraction": abstraction_json(&world, &s.abstraction),
-            "synthesis": synthesis_json(&world, &s),
         });
-        let synthesis = synthesis_json(&world, &s);
         for key in ["winning_cells", "initial_winning", "modes", "synth_secs"] {
             value[key] = synthesis[key].clone();
         }
+        value["synthesis"] = synthesis;
         if let Some(file) = export {
             value["export"] = json!(file);
         }
@@ -393,7 +397,7 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
         None => World::parse(DEFAULT_WORLD, Path::new(DEFAULT_WORLD_PATH))?,
     };
     let s = synthesize(&world)?;
-    let Some(spec) = &world.spec else { unreachable!("synthesize checked the spec") };
+    let spec = world_spec(&world)?;
     let dynamics = world.system.dynamics();
     let mut plant: Box<dyn Plant> = match plant_choice {
         PlantChoice::Ode => Box::new(OdePlant::new(dynamics, &spec.initial_state, world.simulation.dt_secs)?),
