@@ -60,6 +60,14 @@ pub enum Error {
         /// The input.
         u: Vec<f64>,
     },
+    /// Writing a Rerun recording failed.
+    #[error("{}: cannot write the recording: {message}", file.display())]
+    Record {
+        /// The recording file.
+        file: PathBuf,
+        /// The recorder's message.
+        message: String,
+    },
     /// Writing an output file failed.
     #[error("{}: cannot write: {source}", file.display())]
     Write {

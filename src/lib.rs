@@ -18,6 +18,7 @@ pub mod controller;
 pub mod plant;
 pub mod sim;
 pub mod output;
+pub mod record;
 pub mod world;
 
 pub use error::{Error, Result};

@@ -14,6 +14,7 @@ use symbench::check::{CheckReport, check};
 use symbench::controller::{Controller, SynthesisKind};
 use symbench::grid::CellId;
 use symbench::plant::{OdePlant, Plant};
+use symbench::record::RecordingInput;
 use symbench::sim::{EventKind, Loop, SimParams};
 use symbench::world::{World, WorldSpec};
 
@@ -65,6 +66,12 @@ enum Command {
         /// Print one JSON object on stdout instead of a summary.
         #[arg(long)]
         json: bool,
+        /// Write the Rerun recording here (default: recordings/<world>-<plant>.rrd).
+        #[arg(long, conflicts_with = "no_record")]
+        record: Option<PathBuf>,
+        /// Do not write a recording.
+        #[arg(long)]
+        no_record: bool,
     },
     /// Check the feedback refinement relation by sampling concrete trajectories; exit 1 on any violation.
     Check {
@@ -84,6 +91,14 @@ enum Command {
 enum PlantChoice {
     /// The arm's ODE integrated by RK4 at the world's physics step.
     Ode,
+}
+
+impl PlantChoice {
+    fn name(self) -> &'static str {
+        match self {
+            PlantChoice::Ode => "ode",
+        }
+    }
 }
 
 /// The built-in default world of `run`, identical to `worlds/arm-log-fine.toml`.
@@ -125,7 +140,14 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
         Command::Abstract { world, json, export } => cmd_abstract(&world, json, export.as_deref()),
         Command::Check { world, samples, json } => cmd_check(&world, samples, json),
         Command::Synth { world, json, export } => cmd_synth(&world, json, export.as_deref()),
-        Command::Run { world, plant, json } => cmd_run(world.as_deref(), plant, json),
+        Command::Run { world, plant, json, record, no_record } => {
+            let recording = match (no_record, record) {
+                (true, _) => Recording::Off,
+                (false, Some(path)) => Recording::To(path),
+                (false, None) => Recording::Default,
+            };
+            cmd_run(world.as_deref(), plant, json, recording)
+        }
     }
 }
 
@@ -391,11 +413,42 @@ fn cmd_synth(path: &Path, as_json: bool, export: Option<&Path>) -> Result<ExitCo
     Ok(if s.initial_winning { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
-fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Result<ExitCode, Failure> {
+/// Where `run` writes its recording.
+enum Recording {
+    /// `recordings/<world>-<plant>.rrd` (the folder is created if missing).
+    Default,
+    /// A path the user chose.
+    To(PathBuf),
+    /// No recording.
+    Off,
+}
+
+fn cmd_run(
+    path: Option<&Path>,
+    plant_choice: PlantChoice,
+    as_json: bool,
+    recording: Recording,
+) -> Result<ExitCode, Failure> {
     let world = match path {
         Some(p) => World::load(p)?,
         None => World::parse(DEFAULT_WORLD, Path::new(DEFAULT_WORLD_PATH))?,
     };
+    let record_path = match recording {
+        Recording::Off => None,
+        Recording::To(p) => Some(p),
+        Recording::Default => {
+            let p = symbench::record::default_path(&world.name, plant_choice.name());
+            if let Some(dir) = p.parent() {
+                std::fs::create_dir_all(dir)
+                    .map_err(|source| symbench::Error::Write { file: p.clone(), source })?;
+            }
+            Some(p)
+        }
+    };
+    // An unwritable recording path fails before any computation and leaves nothing behind.
+    if let Some(p) = &record_path {
+        symbench::output::check_writable(p)?;
+    }
     let s = synthesize(&world)?;
     let spec = world_spec(&world)?;
     let dynamics = world.system.dynamics();
@@ -412,6 +465,23 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
     let params =
         SimParams { tau_secs: world.abstraction.tau_secs, horizon_secs: world.simulation.horizon_secs };
     let trace = symbench::sim::run(&parts, plant.as_mut(), &params)?;
+    let recorded = match &record_path {
+        Some(p) => {
+            let over = Overapproximation::new(&world.partition, dynamics, &world.inputs, &world.abstraction)?;
+            let input = RecordingInput {
+                world_name: &world.name,
+                state_set: &world.state_set,
+                over: &over,
+                abstraction: &s.abstraction,
+                controller: &s.controller,
+                sound_abstraction: world.abstraction.is_sound(),
+                trace: &trace,
+                arm_length_m: 1.0,
+            };
+            Some(symbench::record::record(p, &input)?)
+        }
+        None => None,
+    };
     let waypoints_reached =
         trace.events.iter().filter(|e| matches!(e.kind, EventKind::WaypointReached { .. })).count();
     if as_json {
@@ -432,6 +502,9 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
                 "outcome": trace.outcome.name(),
                 "final_state": trace.steps.last().map(|st| st.x.clone()),
             },
+            "recording": recorded.as_ref().map(|r| r.path.clone()),
+            "recording_bytes": recorded.as_ref().map(|r| r.bytes),
+            "recording_secs": recorded.as_ref().map(|r| r.write_secs),
         });
         print_json(&value)?;
     } else {
@@ -463,6 +536,16 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
         }
         println!("cells        {} distinct cells visited", trace.cells_visited());
         println!("outcome      {} after {} steps", trace.outcome.name(), trace.steps.len().saturating_sub(1));
+        match &recorded {
+            Some(r) => println!(
+                "recording    {} ({} bytes, written in {:.3} s; open with `rerun {}`)",
+                r.path.display(),
+                r.bytes,
+                r.write_secs,
+                r.path.display()
+            ),
+            None => println!("recording    off"),
+        }
     }
     Ok(if trace.spec_met() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
