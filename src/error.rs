@@ -60,6 +60,15 @@ pub enum Error {
         /// The input.
         u: Vec<f64>,
     },
+    /// A plant's state became non-finite or left its divergence box (far outside X) during a
+    /// physics step.
+    #[error("the plant diverged at t = {t_secs} s: x = {x:?} is non-finite or far outside the state set")]
+    Diverged {
+        /// Time at the end of the offending physics step, s.
+        t_secs: f64,
+        /// The state there.
+        x: Vec<f64>,
+    },
     /// Writing an output file failed.
     #[error("{}: cannot write: {source}", file.display())]
     Write {

@@ -108,6 +108,35 @@ impl Rk4 {
             }
         }
     }
+
+    /// One RK4 step of the non-autonomous `x' = rhs(t, x)` from time `t_secs` over `h_secs`, in
+    /// place. The stages are evaluated at `t`, `t + h/2`, `t + h/2` and `t + h`, which is what a
+    /// method-of-steps integration of a delay equation needs to read its history at.
+    // Five arrays advance in lockstep; an index reads more plainly than zipped iterators.
+    #[allow(clippy::needless_range_loop)]
+    pub fn step_timed<F>(&mut self, rhs: F, t_secs: f64, x: &mut [f64], h_secs: f64)
+    where
+        F: Fn(f64, &[f64], &mut [f64]),
+    {
+        let n = x.len();
+        let h = h_secs;
+        rhs(t_secs, x, &mut self.k1);
+        for i in 0..n {
+            self.tmp[i] = x[i] + 0.5 * h * self.k1[i];
+        }
+        rhs(t_secs + 0.5 * h, &self.tmp, &mut self.k2);
+        for i in 0..n {
+            self.tmp[i] = x[i] + 0.5 * h * self.k2[i];
+        }
+        rhs(t_secs + 0.5 * h, &self.tmp, &mut self.k3);
+        for i in 0..n {
+            self.tmp[i] = x[i] + h * self.k3[i];
+        }
+        rhs(t_secs + h, &self.tmp, &mut self.k4);
+        for i in 0..n {
+            x[i] += h / 6.0 * (self.k1[i] + 2.0 * self.k2[i] + 2.0 * self.k3[i] + self.k4[i]);
+        }
+    }
 }
 
 /// The growth-bound map of the linear comparison system `r' = L r + w` over `[0, tau]`
@@ -214,6 +243,15 @@ mod tests {
             1,
         );
         assert!((x[0] - 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn timed_rk4_is_exact_for_cubic_forcing() {
+        // x' = 3 t^2 from t = 1: RK4 is exact for cubic forcing, so x(3) = 27 - 1.
+        let mut rk4 = Rk4::new(1);
+        let mut x = [0.0];
+        rk4.step_timed(|t, _x, dx| dx[0] = 3.0 * t * t, 1.0, &mut x, 2.0);
+        assert!((x[0] - 26.0).abs() < 1e-12);
     }
 
     #[test]

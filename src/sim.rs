@@ -260,7 +260,7 @@ pub fn run(parts: &Loop<'_>, plant: &mut dyn Plant, params: &SimParams) -> Resul
         trace.steps.push(step);
         if let Err(e) = plant.advance(&u, params.tau_secs, &mut trace.samples) {
             match e {
-                Error::NonFinite { .. } => {
+                Error::NonFinite { .. } | Error::Diverged { .. } => {
                     trace.events.push(Event {
                         t_secs: plant.time_secs(),
                         step: k + 1,
