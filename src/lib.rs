@@ -16,6 +16,7 @@ pub mod spec;
 pub mod synth;
 pub mod controller;
 pub mod plant;
+pub mod arm;
 pub mod sim;
 pub mod output;
 pub mod world;
