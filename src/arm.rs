@@ -11,7 +11,7 @@ use rapier2d_f64::prelude::{
 use crate::error::{Error, Result};
 use crate::math::BoxN;
 use crate::model::Arm;
-use crate::plant::{DelayState, Delays, Plant, PlantSample, steps_in};
+use crate::plant::{DelayState, Delays, OdePlant, Plant, PlantKind, PlantSample, steps_in};
 
 /// The physical parameters of the simulated arm that the model coefficients do not fix (the
 /// world's `[plant]` keys).
@@ -94,6 +94,22 @@ impl Rod {
     }
 }
 
+/// The arm as either plant, from the same state, physics step, delays and divergence box.
+pub fn arm_plant<'a>(
+    kind: PlantKind,
+    arm: &'a Arm,
+    physics: &ArmPhysics,
+    x0: &[f64],
+    dt_secs: f64,
+    delays: &Delays,
+    divergence_box: Option<BoxN>,
+) -> Result<Box<dyn Plant + 'a>> {
+    Ok(match kind {
+        PlantKind::Rapier => Box::new(RapierArm::new(arm, physics, x0, dt_secs, delays, divergence_box)?),
+        PlantKind::Ode => Box::new(OdePlant::with_delays(arm, x0, dt_secs, delays, divergence_box)?),
+    })
+}
+
 /// The angle `wrapped` (in (-π, π]) moved continuously from the unwrapped `previous`.
 fn unwrap_angle(previous: f64, wrapped: f64) -> f64 {
     let tau = std::f64::consts::TAU;
@@ -144,10 +160,15 @@ impl RapierArm {
         let base = world.insert_body(RigidBodyBuilder::fixed());
         let half = 0.5 * rod.length_m;
         let inertia_com = rod.mass_kg * rod.length_m * rod.length_m / 12.0;
+        // Rapier's linear velocity is the centre of mass's: for a rotation about the pivot it is
+        // theta' × (com - pivot), with com - pivot = (L/2) (sin theta, -cos theta).
+        let (sin, cos) = x0[0].sin_cos();
+        let com_velocity = Vector::new(cos, sin) * (half * x0[1]);
         let link = world.insert_body(
             RigidBodyBuilder::dynamic()
                 .rotation(x0[0])
                 .angvel(x0[1])
+                .linvel(com_velocity)
                 .additional_mass_properties(MassProperties::new(
                     Vector::new(0.0, -half),
                     rod.mass_kg,
@@ -234,7 +255,6 @@ impl Plant for RapierArm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::OdePlant;
 
     #[test]
     fn paper_rod_is_about_seven_and_a_half_metres() {
@@ -275,6 +295,28 @@ mod tests {
             a = unwrap_angle(a, wrapped);
             assert!((a - true_angle).abs() < 1e-9, "{k}: {a} vs {true_angle}");
         }
+    }
+
+    /// Pins the start velocity: Rapier's linear velocity belongs to the centre of mass, so a start
+    /// with theta' != 0 must give the centre of mass theta' × (com - pivot), or the joint
+    /// corrects the mismatch with an impulse (0.66 rad/s of error over one period before).
+    #[test]
+    fn moving_start_rotates_about_the_pivot() {
+        let arm = Arm::PAPER;
+        let x0 = [-0.875, -0.875];
+        let mut rapier =
+            RapierArm::new(&arm, &ArmPhysics::default(), &x0, 0.001, &Delays::none(1), None).expect("arm");
+        let mut ode = OdePlant::new(&arm, &x0, 0.001).expect("ode");
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        rapier.advance(&[2.0], 0.2, &mut a).expect("rapier");
+        ode.advance(&[2.0], 0.2, &mut b).expect("ode");
+        let (p, q) = (&a[0].x, &b[0].x);
+        assert!((p[1] - q[1]).abs() < 1e-4, "first step: {p:?} vs {q:?}");
+        let (p, q) = (rapier.state(), ode.state());
+        // Measured: 8.9e-5 rad and 1.5e-4 rad/s (semi-implicit Euler, first order in dt).
+        assert!((p[0] - q[0]).abs() < 5e-4 && (p[1] - q[1]).abs() < 5e-4, "{p:?} vs {q:?}");
+        let pivot = rapier.world.bodies[rapier.link].translation();
+        assert!(pivot.length() < 1e-9, "the pivot moved to {pivot:?}");
     }
 
     /// The free arm released at rest from 0.5 rad: Rapier and the ODE agree over 4 s.

@@ -53,6 +53,25 @@ pub trait Plant {
     ) -> Result<()>;
 }
 
+/// The plants a run can drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantKind {
+    /// The Rapier physics simulation (`arm.rs`).
+    Rapier,
+    /// The model's ODE (with delays: DDE) integrated by RK4 ([`OdePlant`]).
+    Ode,
+}
+
+impl PlantKind {
+    /// The name in reports, equal to [`Plant::name`].
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Rapier => "rapier",
+            PlantKind::Ode => "ode",
+        }
+    }
+}
+
 /// The number of physics steps of length about `dt_secs` in `duration_secs` (at least one).
 pub fn steps_in(duration_secs: f64, dt_secs: f64) -> usize {
     ((duration_secs / dt_secs).round() as usize).max(1)
