@@ -17,6 +17,7 @@ pub mod synth;
 pub mod controller;
 pub mod plant;
 pub mod arm;
+pub mod mismatch;
 pub mod sim;
 pub mod output;
 pub mod world;
