@@ -13,9 +13,10 @@ use symbench::abstraction::{Abstraction, Overapproximation, export_json};
 use symbench::check::{CheckReport, check};
 use symbench::controller::{Controller, SynthesisKind};
 use symbench::grid::CellId;
-use symbench::plant::{OdePlant, Plant};
+use symbench::mismatch::{MismatchParams, MismatchReport, MismatchSetup, plant_check};
+use symbench::plant::{Delays, PlantKind};
 use symbench::sim::{EventKind, Loop, SimParams};
-use symbench::world::World;
+use symbench::world::{System, World};
 
 #[derive(Parser)]
 #[command(
@@ -60,7 +61,7 @@ enum Command {
         /// The world file (TOML); without it, the built-in default world (worlds/arm-log-fine.toml).
         world: Option<PathBuf>,
         /// The plant to run the controller on.
-        #[arg(long, value_enum, default_value_t = PlantChoice::Ode)]
+        #[arg(long, value_enum, default_value_t = PlantChoice::Rapier)]
         plant: PlantChoice,
         /// Print one JSON object on stdout instead of a summary.
         #[arg(long)]
@@ -77,13 +78,35 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Measure the Rapier arm against the ODE plant over one period and over 10 s; exit 1 if the world's disturbance bound does not cover the per-period mismatch.
+    PlantCheck {
+        /// The world file (TOML).
+        world: PathBuf,
+        /// At most this many start cells (evenly strided over the cell ids), each with every input.
+        #[arg(long, default_value_t = MismatchParams::default().max_cells)]
+        cells: usize,
+        /// Print one JSON object on stdout instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// The plants `run` can drive.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum PlantChoice {
-    /// The arm's ODE integrated by RK4 at the world's physics step.
+    /// The arm as a Rapier physics simulation (a uniform rod on a revolute joint).
+    Rapier,
+    /// The arm's ODE (with delays: DDE, method of steps) integrated by RK4 at the world's physics step.
     Ode,
+}
+
+impl PlantChoice {
+    fn kind(self) -> PlantKind {
+        match self {
+            PlantChoice::Rapier => PlantKind::Rapier,
+            PlantChoice::Ode => PlantKind::Ode,
+        }
+    }
 }
 
 /// The built-in default world of `run`, identical to `worlds/arm-log-fine.toml`.
@@ -126,6 +149,7 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
         Command::Check { world, samples, json } => cmd_check(&world, samples, json),
         Command::Synth { world, json, export } => cmd_synth(&world, json, export.as_deref()),
         Command::Run { world, plant, json } => cmd_run(world.as_deref(), plant, json),
+        Command::PlantCheck { world, cells, json } => cmd_plant_check(&world, cells, json),
     }
 }
 
@@ -392,12 +416,12 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
         Some(p) => World::load(p)?,
         None => World::parse(DEFAULT_WORLD, Path::new(DEFAULT_WORLD_PATH))?,
     };
+    if plant_choice == PlantChoice::Rapier {
+        // Bad physical parameters fail before the abstraction is built.
+        world.rod()?;
+    }
     let s = synthesize(&world)?;
-    let Some(spec) = &world.spec else { unreachable!("synthesize checked the spec") };
-    let dynamics = world.system.dynamics();
-    let mut plant: Box<dyn Plant> = match plant_choice {
-        PlantChoice::Ode => Box::new(OdePlant::new(dynamics, &spec.initial_state, world.simulation.dt_secs)?),
-    };
+    let mut plant = world.plant(plant_choice.kind())?;
     let parts = Loop {
         partition: &world.partition,
         state_set: &world.state_set,
@@ -410,6 +434,11 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
     let trace = symbench::sim::run(&parts, plant.as_mut(), &params)?;
     let waypoints_reached =
         trace.events.iter().filter(|e| matches!(e.kind, EventKind::WaypointReached { .. })).count();
+    let max_input_difference = trace
+        .samples
+        .iter()
+        .flat_map(|s| s.u_applied.iter().zip(&s.u_commanded).map(|(a, c)| (a - c).abs()))
+        .fold(0.0, f64::max);
     if as_json {
         let value = json!({
             "world": world.name,
@@ -427,6 +456,9 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
                 "cycles": trace.cycles,
                 "outcome": trace.outcome.name(),
                 "final_state": trace.steps.last().map(|st| st.x.clone()),
+                "dt_secs": world.simulation.dt_secs,
+                "delays": delays_json(&world.delays),
+                "max_input_difference": max_input_difference,
             },
         });
         print_json(&value)?;
@@ -448,7 +480,13 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
         if !s.initial_winning {
             println!("initial      {}", no_controller_message(&world, &s));
         }
-        println!("plant        {}", trace.plant);
+        println!("plant        {}", plant_label(&world, trace.plant));
+        println!("delays       {}", delays_label(&world.delays));
+        if !world.delays.is_delay_free() {
+            println!(
+                "input        the applied input lags the commanded one by r; largest difference {max_input_difference}"
+            );
+        }
         println!("waypoints    {} of {} reached", waypoints_reached, s.controller.n_modes());
         match trace.completion_secs {
             Some(t) if trace.spec_met() => println!(
@@ -461,4 +499,150 @@ fn cmd_run(path: Option<&Path>, plant_choice: PlantChoice, as_json: bool) -> Res
         println!("outcome      {} after {} steps", trace.outcome.name(), trace.steps.len().saturating_sub(1));
     }
     Ok(if trace.spec_met() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// A vector of small figures, such as deviations, in scientific notation.
+fn sci(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:.2e}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+/// A vector of states, inputs or times.
+fn fixed(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:.3}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+fn delays_json(delays: &Delays) -> serde_json::Value {
+    json!({
+        "input_delay_secs": delays.input_delay_secs,
+        "delayed_gain": delays.delayed_gain,
+        "state_delay_secs": delays.state_delay_secs,
+    })
+}
+
+fn delays_label(delays: &Delays) -> String {
+    if delays.is_delay_free() {
+        "none (eq. (18)-(19))".to_string()
+    } else {
+        format!(
+            "eq. (21): input delay r = {} s, delayed term {} x2(t - {} s)",
+            delays.input_delay_secs, delays.delayed_gain, delays.state_delay_secs
+        )
+    }
+}
+
+fn plant_label(world: &World, plant: &str) -> String {
+    match (plant, world.rod()) {
+        ("rapier", Ok(rod)) => format!(
+            "rapier (uniform rod L = {:.3} m, {} kg, I_pivot = {:.3} kg m^2, damping motor b = {:.3} N m s, {} solver iterations, dt = {} s)",
+            rod.length_m,
+            rod.mass_kg,
+            rod.inertia_pivot_kg_m2,
+            rod.damping_n_m_s,
+            world.physics.solver_iterations,
+            world.simulation.dt_secs
+        ),
+        _ => format!("{plant} (RK4, dt = {} s)", world.simulation.dt_secs),
+    }
+}
+
+fn mismatch_json(world: &World, report: &MismatchReport) -> Result<serde_json::Value, Failure> {
+    let mut value = json!({
+        "world": world.name,
+        "plants": ["rapier", "ode"],
+        "dt_secs": world.simulation.dt_secs,
+        "tau_secs": world.abstraction.tau_secs,
+        "delays": delays_json(&world.delays),
+        "disturbance": world.abstraction.disturbance,
+        "period": serde_json::to_value(&report.period)?,
+        "horizon": serde_json::to_value(&report.horizon)?,
+        "covered": report.covered(),
+        "check_secs": report.check_secs,
+    });
+    if let Ok(rod) = world.rod() {
+        value["rod"] = json!({
+            "length_m": rod.length_m,
+            "mass_kg": rod.mass_kg,
+            "inertia_pivot_kg_m2": rod.inertia_pivot_kg_m2,
+            "damping_n_m_s": rod.damping_n_m_s,
+            "gravity_m_per_s2": rod.gravity_m_per_s2,
+            "solver_iterations": world.physics.solver_iterations,
+        });
+    }
+    Ok(value)
+}
+
+fn cmd_plant_check(path: &Path, cells: usize, as_json: bool) -> Result<ExitCode, Failure> {
+    let world = World::load(path)?;
+    world.rod()?;
+    let System::Arm(arm) = &world.system;
+    let initial_state =
+        world.spec.as_ref().map_or_else(|| world.state_set.centre(), |s| s.initial_state.clone());
+    let setup = MismatchSetup {
+        arm,
+        physics: &world.physics,
+        delays: &world.delays,
+        partition: &world.partition,
+        inputs: &world.inputs,
+        dt_secs: world.simulation.dt_secs,
+        tau_secs: world.abstraction.tau_secs,
+        disturbance: &world.abstraction.disturbance,
+        initial_state: &initial_state,
+    };
+    let params = MismatchParams { max_cells: cells, ..MismatchParams::default() };
+    let report = plant_check(&setup, &params)?;
+    if as_json {
+        print_json(&mismatch_json(&world, &report)?)?;
+    } else {
+        let p = &report.period;
+        let h = &report.horizon;
+        println!("world        {}", world.name);
+        println!("plants       {} against ode (RK4)", plant_label(&world, "rapier"));
+        println!("delays       {}", delays_label(&world.delays));
+        println!(
+            "one period   {} cells x {} inputs = {} runs of tau = {} s from cell centres",
+            p.n_cells, p.n_inputs, p.n_runs, world.abstraction.tau_secs
+        );
+        println!(
+            "  deviation  {} (largest |x_rapier - x_ode| per component over the period; rad, rad/s)",
+            sci(&p.max_deviation)
+        );
+        println!(
+            "  w covers   {} (integral of e^(L_M s) w over [0, tau], w = {:?})",
+            sci(&p.bound),
+            world.abstraction.disturbance
+        );
+        for i in 0..p.max_deviation.len() {
+            println!(
+                "  worst x{}   from {} with u = {}",
+                i + 1,
+                fixed(&p.worst_start[i]),
+                fixed(&p.worst_input[i])
+            );
+        }
+        println!(
+            "long run     {} s from {}, {} seeded inputs of the alphabet, each held for tau",
+            h.horizon_secs,
+            fixed(&h.initial_state),
+            h.n_periods
+        );
+        println!(
+            "  deviation  {} at t = {} s (largest |x| of the run {})",
+            sci(&h.max_deviation),
+            fixed(&h.at_secs),
+            fixed(&h.max_abs_state)
+        );
+        println!("time         {:.2} s", report.check_secs);
+        if report.covered() {
+            println!("covered      yes: the disturbance bound covers the measured per-period mismatch");
+        } else {
+            println!(
+                "WARNING: abstraction.disturbance = {:?} does not cover the measured per-period mismatch; abstraction.disturbance = {} would",
+                world.abstraction.disturbance,
+                sci(&p.suggested_disturbance)
+            );
+        }
+    }
+    Ok(if report.covered() { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

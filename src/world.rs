@@ -1,18 +1,20 @@
 //! World files (TOML) turned into a validated scenario: the system, the partition of X, the input
-//! alphabet and the abstraction's parameters. The one place that knows the file format; every
-//! error names the file and the dotted key.
+//! alphabet, the abstraction's parameters, and the plant's physics and delays (eq. (21)). The one
+//! place that knows the file format; every error names the file and the dotted key.
 
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
 use crate::abstraction::{AbstractionParams, GrowthBound, InputSet, NominalStart, Overflow};
+use crate::arm::{ArmPhysics, Rod, arm_plant};
 use crate::check::CheckParams;
 use crate::controller::SynthesisKind;
 use crate::error::{Error, Result};
 use crate::grid::Partition;
 use crate::math::BoxN;
 use crate::model::{Arm, Dynamics};
+use crate::plant::{Delays, InitialHistory, Plant, PlantKind, divergence_box};
 use crate::quantize::{Axis, CellSet, Logarithmic, Quantizer};
 use crate::spec::{AbstractSpec, Goal, NamedRegion, PaperMotion, Spec, paper_waypoints};
 
@@ -29,6 +31,74 @@ struct RawWorld {
     spec: Option<RawSpec>,
     #[serde(default)]
     simulation: RawSimulation,
+    #[serde(default)]
+    plant: RawPlant,
+    #[serde(default)]
+    delays: RawDelays,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPlant {
+    #[serde(default = "default_link_mass")]
+    link_mass_kg: f64,
+    #[serde(default = "default_gravity")]
+    gravity_m_per_s2: f64,
+    #[serde(default = "default_solver_iterations")]
+    solver_iterations: usize,
+}
+
+impl Default for RawPlant {
+    fn default() -> Self {
+        RawPlant {
+            link_mass_kg: default_link_mass(),
+            gravity_m_per_s2: default_gravity(),
+            solver_iterations: default_solver_iterations(),
+        }
+    }
+}
+
+fn default_link_mass() -> f64 {
+    ArmPhysics::default().link_mass_kg
+}
+
+fn default_gravity() -> f64 {
+    ArmPhysics::default().gravity_m_per_s2
+}
+
+fn default_solver_iterations() -> usize {
+    ArmPhysics::default().solver_iterations
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawDelays {
+    #[serde(default)]
+    input_delay_secs: f64,
+    #[serde(default)]
+    delayed_gain: f64,
+    #[serde(default)]
+    state_delay_secs: f64,
+    initial_input: Option<Vec<f64>>,
+    initial_history: Option<RawHistory>,
+}
+
+/// `initial_history = "constant"` or `initial_history = { times_secs = [...], states = [...] }`.
+#[derive(Debug, Deserialize)]
+#[serde(
+    untagged,
+    expecting = "delays.initial_history: \"constant\" or a table { times_secs = [...], states = [[x1, x2], ...] }"
+)]
+enum RawHistory {
+    Name(String),
+    Table(RawHistoryTable),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHistoryTable {
+    times_secs: Vec<f64>,
+    states: Vec<Vec<f64>>,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy)]
@@ -251,6 +321,10 @@ pub struct World {
     pub spec: Option<WorldSpec>,
     /// The closed-loop simulation's parameters.
     pub simulation: SimulationConfig,
+    /// The simulated arm's physical parameters (`[plant]`).
+    pub physics: ArmPhysics,
+    /// The delays of eq. (21) (`[delays]`), shared by both plants.
+    pub delays: Delays,
 }
 
 /// A world's specification.
@@ -292,6 +366,14 @@ impl Ctx<'_> {
                 key,
                 format!("{what}: {count} exceeds the limit {limit} of the u32 id type; coarsen the quantizer or shrink the set"),
             ),
+            other => other,
+        }
+    }
+
+    /// Re-labels a library error whose parameter name is already the world's dotted key.
+    fn rekey(&self, error: Error) -> Error {
+        match error {
+            Error::InvalidParameter { what, message } => self.err(&what, message),
             other => other,
         }
     }
@@ -466,6 +548,28 @@ impl World {
             None => None,
         };
 
+        let rp = &raw.plant;
+        let physics = ArmPhysics {
+            link_mass_kg: ctx.positive("plant.link_mass_kg", rp.link_mass_kg)?,
+            gravity_m_per_s2: ctx.positive("plant.gravity_m_per_s2", rp.gravity_m_per_s2)?,
+            solver_iterations: rp.solver_iterations,
+        };
+        if physics.solver_iterations == 0 {
+            return Err(ctx.err("plant.solver_iterations", "must be at least 1"));
+        }
+        let delays = world_delays(&ctx, &raw.delays, dynamics.input_dim())?;
+        let x0 = match &spec {
+            Some(s) => s.initial_state.clone(),
+            None if matches!(delays.initial_history, InitialHistory::Table { .. }) => {
+                return Err(ctx.err(
+                    "delays.initial_history",
+                    "a table must end at spec.initial_state, but the world has no [spec]; use \"constant\"",
+                ));
+            }
+            None => state_set.centre(),
+        };
+        delays.validate(&x0, dynamics.input_dim(), dt_secs).map_err(|e| ctx.rekey(e))?;
+
         Ok(World {
             file: file.to_path_buf(),
             name,
@@ -478,8 +582,66 @@ impl World {
             check,
             spec,
             simulation,
+            physics,
+            delays,
         })
     }
+
+    /// The uniform rod the Rapier arm is built from (`arm::Rod::derive`); errors name the file
+    /// and key (for example `system.m`, which must be positive for the Rapier arm).
+    pub fn rod(&self) -> Result<Rod> {
+        let ctx = Ctx { file: &self.file };
+        match &self.system {
+            System::Arm(arm) => Rod::derive(arm, &self.physics).map_err(|e| ctx.rekey(e)),
+        }
+    }
+
+    /// The plant of a closed-loop run: `kind` at `spec.initial_state` with the world's physics
+    /// step, delays and initial history, stopping as diverged far outside X
+    /// ([`divergence_box`]).
+    pub fn plant(&self, kind: PlantKind) -> Result<Box<dyn Plant + '_>> {
+        let ctx = Ctx { file: &self.file };
+        let Some(spec) = &self.spec else {
+            return Err(ctx.err("spec", "a run needs a [spec] section with initial_state"));
+        };
+        if kind == PlantKind::Rapier {
+            self.rod()?;
+        }
+        let System::Arm(arm) = &self.system;
+        arm_plant(
+            kind,
+            arm,
+            &self.physics,
+            &spec.initial_state,
+            self.simulation.dt_secs,
+            &self.delays,
+            Some(divergence_box(&self.state_set)),
+        )
+        .map_err(|e| ctx.rekey(e))
+    }
+}
+
+fn world_delays(ctx: &Ctx<'_>, raw: &RawDelays, input_dim: usize) -> Result<Delays> {
+    let initial_history = match &raw.initial_history {
+        None => InitialHistory::Constant,
+        Some(RawHistory::Name(name)) if name == "constant" => InitialHistory::Constant,
+        Some(RawHistory::Name(name)) => {
+            return Err(ctx.err(
+                "delays.initial_history",
+                format!("unknown form {name:?}; allowed: \"constant\" or a table {{ times_secs = [...], states = [[x1, x2], ...] }}"),
+            ));
+        }
+        Some(RawHistory::Table(t)) => {
+            InitialHistory::Table { times_secs: t.times_secs.clone(), states: t.states.clone() }
+        }
+    };
+    Ok(Delays {
+        input_delay_secs: raw.input_delay_secs,
+        delayed_gain: raw.delayed_gain,
+        state_delay_secs: raw.state_delay_secs,
+        initial_input: raw.initial_input.clone().unwrap_or_else(|| vec![0.0; input_dim]),
+        initial_history,
+    })
 }
 
 type SetAxes = (crate::math::BoxN, Vec<Quantizer>, Vec<Axis>);
