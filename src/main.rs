@@ -16,7 +16,7 @@ use symbench::grid::CellId;
 use symbench::mismatch::{MismatchParams, MismatchReport, MismatchSetup, plant_check};
 use symbench::plant::{Delays, PlantKind};
 use symbench::sim::{EventKind, Loop, SimParams};
-use symbench::world::{System, World};
+use symbench::world::{System, World, WorldSpec};
 
 #[derive(Parser)]
 #[command(
@@ -306,14 +306,18 @@ struct Synthesized {
     initial_winning: bool,
 }
 
-fn synthesize(world: &World) -> Result<Synthesized, Failure> {
-    let Some(spec) = &world.spec else {
-        return Err(anyhow::anyhow!(
+fn world_spec(world: &World) -> Result<&WorldSpec, Failure> {
+    world.spec.as_ref().ok_or_else(|| {
+        anyhow::anyhow!(
             "{}: the world has no [spec] section; `synth` and `run` need one",
             world.file.display()
         )
-        .into());
-    };
+        .into()
+    })
+}
+
+fn synthesize(world: &World) -> Result<Synthesized, Failure> {
+    let spec = world_spec(world)?;
     let over =
         Overapproximation::new(&world.partition, world.system.dynamics(), &world.inputs, &world.abstraction)?;
     let abstraction = Abstraction::build(&over)?;
@@ -376,15 +380,15 @@ fn cmd_synth(path: &Path, as_json: bool, export: Option<&Path>) -> Result<ExitCo
         })?;
     }
     if as_json {
+        let synthesis = synthesis_json(&world, &s);
         let mut value = json!({
             "world": world.name,
             "abstraction": abstraction_json(&world, &s.abstraction),
-            "synthesis": synthesis_json(&world, &s),
         });
-        let synthesis = synthesis_json(&world, &s);
         for key in ["winning_cells", "initial_winning", "modes", "synth_secs"] {
             value[key] = synthesis[key].clone();
         }
+        value["synthesis"] = synthesis;
         if let Some(file) = export {
             value["export"] = json!(file);
         }
