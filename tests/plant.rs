@@ -315,3 +315,20 @@ fn plant_check_warns_unless_the_disturbance_covers_the_mismatch() {
         .to_string();
     assert!(!text.contains("WARNING") && text.contains("covered      yes"), "{text}");
 }
+
+/// The shipped world whose w covers the Rapier arm's mismatch: plant-check is satisfied and the
+/// specification is met on the Rapier plant. Golden: 523,291 transitions (regenerate with
+/// `cargo run --release -- run worlds/arm-log-fine-rapier.toml --json`).
+#[test]
+fn covering_world_passes_plant_check_and_meets_the_specification() {
+    let path = world("arm-log-fine-rapier.toml");
+    let out = symbench(&["plant-check", arg(&path), "--cells", "10", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(json_of(&out)["covered"], true);
+    let out = symbench(&["run", arg(&path), "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["abstraction"]["transitions"], 523_291);
+    assert_eq!(j["simulation"]["plant"], "rapier");
+    assert_eq!(j["simulation"]["outcome"], "met");
+}
