@@ -11,7 +11,7 @@ use rapier2d_f64::prelude::{
 use crate::error::{Error, Result};
 use crate::math::BoxN;
 use crate::model::Arm;
-use crate::plant::{DelayState, Delays, OdePlant, Plant, PlantKind, PlantSample, steps_in};
+use crate::plant::{DelayState, Delays, OdePlant, Plant, PlantKind, PlantSample, check_advance, steps_in};
 
 /// The physical parameters of the simulated arm that the model coefficients do not fix (the
 /// world's `[plant]` keys).
@@ -221,6 +221,7 @@ impl Plant for RapierArm {
         duration_secs: f64,
         samples: &mut Vec<PlantSample>,
     ) -> Result<()> {
+        check_advance(u_commanded, 1, duration_secs)?;
         let steps = steps_in(duration_secs, self.dt_secs);
         let h = duration_secs / steps as f64;
         self.world.integration_parameters.dt = h;
@@ -283,6 +284,14 @@ mod tests {
             "plant.solver_iterations"
         );
         assert_eq!(key(Arm { m: 0.0, l: 1.5 }, p), "system.m");
+    }
+
+    #[test]
+    fn wrong_input_dimension_is_an_error() {
+        let mut arm =
+            RapierArm::new(&Arm::PAPER, &ArmPhysics::default(), &[0.0, 0.0], 0.001, &Delays::none(1), None)
+                .expect("arm");
+        assert!(matches!(arm.advance(&[], 0.2, &mut Vec::new()), Err(Error::InvalidParameter { .. })));
     }
 
     #[test]

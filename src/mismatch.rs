@@ -169,6 +169,9 @@ pub fn plant_check(setup: &MismatchSetup<'_>, params: &MismatchParams) -> Result
             format!("must be non-negative, got {}", params.horizon_secs),
         ));
     }
+    if setup.inputs.n_inputs() == 0 || setup.partition.n_cells() == 0 {
+        return Err(Error::invalid("input", "plant-check needs at least one cell and one input"));
+    }
     if setup.disturbance.len() != n {
         return Err(Error::invalid("abstraction.disturbance", format!("needs {n} components")));
     }

@@ -77,6 +77,21 @@ pub fn steps_in(duration_secs: f64, dt_secs: f64) -> usize {
     ((duration_secs / dt_secs).round() as usize).max(1)
 }
 
+/// Checks the arguments of [`Plant::advance`]: an input of the plant's dimension and a positive,
+/// finite duration.
+pub fn check_advance(u_commanded: &[f64], input_dim: usize, duration_secs: f64) -> Result<()> {
+    if u_commanded.len() != input_dim || u_commanded.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(
+            "u_commanded",
+            format!("needs {input_dim} finite components, got {u_commanded:?}"),
+        ));
+    }
+    if !(duration_secs > 0.0 && duration_secs.is_finite()) {
+        return Err(Error::invalid("duration_secs", format!("must be positive, got {duration_secs}")));
+    }
+    Ok(())
+}
+
 /// The initial history ξ0 of eq. (21) on `[-Theta, 0]`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum InitialHistory {
@@ -405,11 +420,6 @@ impl DelayState {
         self.component
     }
 
-    /// The gain alpha and the delay Theta.
-    pub fn gain_and_delay(&self) -> (f64, f64) {
-        (self.gain, self.state_delay_secs)
-    }
-
     /// Records the state at the end of a physics step; fails if it is non-finite or outside the
     /// divergence box.
     pub fn record(&mut self, t_secs: f64, x: &[f64]) -> Result<()> {
@@ -490,6 +500,7 @@ impl Plant for OdePlant<'_> {
         duration_secs: f64,
         samples: &mut Vec<PlantSample>,
     ) -> Result<()> {
+        check_advance(u_commanded, self.dynamics.input_dim(), duration_secs)?;
         let steps = steps_in(duration_secs, self.dt_secs);
         let h = duration_secs / steps as f64;
         let start = self.t_secs;
@@ -657,6 +668,16 @@ mod tests {
         let y = plant.state();
         assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12, "{x:?} {y:?}");
         assert!(samples.iter().all(|s| (s.delayed_term - alpha * x0[1]).abs() < 1e-15));
+    }
+
+    #[test]
+    fn bad_advance_arguments_are_errors_not_panics() {
+        let arm = Arm::PAPER;
+        let mut plant = OdePlant::new(&arm, &[0.0, 0.0], 0.001).expect("plant");
+        for (u, duration) in [(vec![], 0.2), (vec![1.0, 2.0], 0.2), (vec![f64::NAN], 0.2), (vec![1.0], 0.0)] {
+            let result = plant.advance(&u, duration, &mut Vec::new());
+            assert!(matches!(result, Err(Error::InvalidParameter { .. })), "{u:?} {duration}: {result:?}");
+        }
     }
 
     #[test]
