@@ -511,9 +511,11 @@ fn sci(v: &[f64]) -> String {
     format!("[{}]", parts.join(", "))
 }
 
-/// A vector of states, inputs or times.
+/// A vector of states, inputs or times: three decimals, or scientific notation when that would
+/// hide the value (a diverging run).
 fn fixed(v: &[f64]) -> String {
-    let parts: Vec<String> = v.iter().map(|x| format!("{x:.3}")).collect();
+    let parts: Vec<String> =
+        v.iter().map(|x| if x.abs() < 1e4 { format!("{x:.3}") } else { format!("{x:.2e}") }).collect();
     format!("[{}]", parts.join(", "))
 }
 
