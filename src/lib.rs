@@ -16,6 +16,8 @@ pub mod spec;
 pub mod synth;
 pub mod controller;
 pub mod plant;
+pub mod arm;
+pub mod mismatch;
 pub mod sim;
 pub mod output;
 pub mod record;
