@@ -15,8 +15,13 @@ pub fn world(name: &str) -> PathBuf {
     root().join("worlds").join(name)
 }
 
-/// Runs `symbench` with the arguments.
+/// Runs `symbench` with the arguments. A `run` without `--record` or `--no-record` gets
+/// `--no-record`, so that tests never write into the source tree's `recordings/`.
 pub fn symbench(args: &[&str]) -> Output {
+    let mut args: Vec<&str> = args.to_vec();
+    if args.first() == Some(&"run") && !args.iter().any(|a| *a == "--record" || *a == "--no-record") {
+        args.push("--no-record");
+    }
     Command::new(env!("CARGO_BIN_EXE_symbench"))
         .args(args)
         .current_dir(root())

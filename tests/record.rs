@@ -1,0 +1,170 @@
+//! Recordings read back with the `re_log_encoding` decoder of the pinned Rerun version: the
+//! partition, the trajectory, the arm on `sim_time`, the events and the blueprint are there.
+
+mod common;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use common::*;
+use rerun::log::{Chunk, LogMsg};
+
+/// What a recording holds, counted per entity.
+#[derive(Debug, Default)]
+struct Contents {
+    rows: BTreeMap<String, usize>,
+    on_sim_time: BTreeSet<String>,
+    on_step: BTreeSet<String>,
+    /// Instances in the last row of each entity (its latest batch).
+    last_batch: BTreeMap<String, usize>,
+    partition_boxes: usize,
+    text_rows: Vec<String>,
+    blueprint_entities: BTreeSet<String>,
+    blueprint_activated: bool,
+}
+
+fn read(path: &Path) -> Contents {
+    let file = std::fs::File::open(path).expect("recording exists");
+    let messages = re_log_encoding::DecoderApp::decode_lazy(std::io::BufReader::new(file))
+        .collect::<Result<Vec<LogMsg>, _>>()
+        .expect("the recording decodes");
+    let half_sizes = rerun::Boxes2D::descriptor_half_sizes().component;
+    let positions = rerun::Points2D::descriptor_positions().component;
+    let text = rerun::TextLog::descriptor_text().component;
+    let mut c = Contents::default();
+    for message in messages {
+        match message {
+            LogMsg::ArrowMsg(store, arrow) => {
+                let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
+                let entity = chunk.entity_path().to_string();
+                if store.kind() == rerun::StoreKind::Blueprint {
+                    c.blueprint_entities.insert(entity);
+                    continue;
+                }
+                *c.rows.entry(entity.clone()).or_default() += chunk.num_rows();
+                for timeline in chunk.timelines().keys() {
+                    if *timeline == "sim_time" {
+                        c.on_sim_time.insert(entity.clone());
+                    }
+                    if *timeline == "step" {
+                        c.on_step.insert(entity.clone());
+                    }
+                }
+                if entity == "/state_space/plane/partition" {
+                    c.partition_boxes += chunk
+                        .iter_component::<rerun::components::HalfSize2D>(half_sizes)
+                        .map(|b| b.len())
+                        .sum::<usize>();
+                }
+                if let Some(last) = chunk.iter_component::<rerun::components::Position2D>(positions).last() {
+                    c.last_batch.insert(entity.clone(), last.len());
+                }
+                for batch in chunk.iter_component::<rerun::components::Text>(text) {
+                    c.text_rows.extend(batch.iter().map(|t| t.as_str().to_owned()));
+                }
+            }
+            LogMsg::BlueprintActivationCommand(cmd) => c.blueprint_activated |= cmd.make_active,
+            LogMsg::SetStoreInfo(_) => {}
+        }
+    }
+    c
+}
+
+fn run_recorded(world_file: &Path, plant: &str, tag: &str) -> (serde_json::Value, std::path::PathBuf) {
+    let path = temp_dir(tag).join("run.rrd");
+    let out = symbench(&["run", arg(world_file), "--plant", plant, "--record", arg(&path), "--json"]);
+    assert!(
+        out.status.code() == Some(0) || out.status.code() == Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = json_of(&out);
+    assert_eq!(j["recording"], serde_json::json!(path));
+    assert_eq!(j["recording_bytes"].as_u64(), std::fs::metadata(&path).ok().map(|m| m.len()));
+    (j, path)
+}
+
+#[test]
+fn small_world_recording_has_every_layer() {
+    let (j, path) = run_recorded(&world("paper-delay-free-plan.toml"), "ode", "plan");
+    let c = read(&path);
+    // One box per cell.
+    assert_eq!(c.partition_boxes, 25);
+    // One trajectory point per sampling instant: the samples entity's last batch holds them all,
+    // and it has one row per instant.
+    let instants = j["simulation"]["steps"].as_u64().expect("steps") as usize + 1;
+    assert_eq!(c.rows["/state_space/plane/samples"], instants);
+    assert_eq!(c.last_batch["/state_space/plane/samples"], instants);
+    assert!(c.on_step.contains("/state_space/plane/current_cell"));
+    assert!(c.on_step.contains("/state_space/plane/reach_box"));
+    assert!(c.on_step.contains("/state_space/plane/successors"));
+    // The arm and the physics-rate signals move on sim_time.
+    for entity in [
+        "/arm/link",
+        "/arm/torque",
+        "/signals/state/theta",
+        "/signals/input/applied",
+        "/state_space/plane/state",
+    ] {
+        assert!(c.on_sim_time.contains(entity), "{entity} not on sim_time");
+        assert!(!c.on_step.contains(entity), "{entity} should not carry the step time line");
+    }
+    // 60 s at 1 ms: one arm row per physics step, the initial state, and the static styling row.
+    assert_eq!(c.rows["/arm/link"], 60_000 + 1 + 1);
+    // The 25-cell abstraction is small enough for the static transition graph (Figure 2).
+    assert!(c.rows.contains_key("/state_space/plane/transition_graph"));
+    // Events: one per waypoint reached, and the stop.
+    let reached = j["simulation"]["waypoints_reached"].as_u64().expect("count") as usize;
+    assert_eq!(c.text_rows.iter().filter(|t| t.contains("reached")).count(), reached);
+    assert!(c.text_rows.iter().any(|t| t.contains("run stopped: horizon")), "{:?}", c.text_rows);
+    // The blueprint travels with the recording.
+    assert!(c.blueprint_activated);
+    assert!(c.blueprint_entities.contains("/viewport"));
+    assert!(c.blueprint_entities.contains("/time_panel"));
+}
+
+#[test]
+fn default_world_recording_on_the_rapier_arm() {
+    let (j, path) = run_recorded(&world("arm-log-fine.toml"), "rapier", "default");
+    assert_eq!(j["simulation"]["spec_met"], true);
+    let c = read(&path);
+    assert_eq!(c.partition_boxes, 3721);
+    let reached = j["simulation"]["waypoints_reached"].as_u64().expect("count") as usize;
+    assert_eq!(reached, 12);
+    assert!(c.text_rows.iter().filter(|t| t.contains("reached")).count() >= reached);
+    assert!(c.text_rows.iter().any(|t| t.contains("specification met")));
+    // Too many transitions for the static graph: a note says so.
+    assert!(!c.rows.contains_key("/state_space/plane/transition_graph"));
+    assert!(c.text_rows.iter().any(|t| t.contains("transition graph is drawn only up to")));
+    // The controller's domain is redrawn at every mode change (12 modes).
+    assert_eq!(c.rows.get("/state_space/plane/controller").copied().unwrap_or(0) / 2, 12);
+    // Nothing but the recording in the folder: the temporary file was renamed.
+    let dir = path.parent().expect("dir");
+    let names: Vec<String> = std::fs::read_dir(dir)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["run.rrd".to_string()]);
+}
+
+#[test]
+fn unwritable_recording_path_fails_before_any_work() {
+    let dir = temp_dir("unwritable");
+    let target = dir.join("missing-folder").join("x.rrd");
+    let out = symbench(&["run", "--plant", "ode", "--record", arg(&target)]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("x.rrd"), "{err}");
+    // Before any computation: nothing of the run was printed.
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty());
+    assert!(!target.exists());
+    assert_eq!(std::fs::read_dir(&dir).expect("dir").count(), 0, "no partial file left");
+}
+
+#[test]
+fn no_record_writes_nothing() {
+    let out = symbench(&["run", "--plant", "ode", "--no-record", "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(json_of(&out)["recording"].is_null());
+}
