@@ -403,6 +403,22 @@ impl<'a> Overapproximation<'a> {
     }
 }
 
+/// The successors of one cell under every input, before storage.
+struct Row {
+    /// Successor count per input.
+    counts: Vec<u32>,
+    /// The successors, concatenated in input order, each list ascending.
+    succs: Vec<CellId>,
+    /// The nominal successor's cell per input.
+    nominal: Vec<Option<CellId>>,
+}
+
+impl Row {
+    fn with_capacity(n_inputs: usize) -> Self {
+        Row { counts: Vec::with_capacity(n_inputs), succs: Vec::new(), nominal: Vec::with_capacity(n_inputs) }
+    }
+}
+
 /// Figures of one abstraction build.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct AbstractionStats {
@@ -439,6 +455,9 @@ pub struct Abstraction {
     pre_ptr: Vec<usize>,
     /// Pairs `cell * n_inputs + input` whose post contains the row's cell, ascending.
     pre: Vec<u32>,
+    /// Per pair, the cell of the nominal successor x(tau, s, u) (the reach box's centre); `None`
+    /// for inadmissible pairs and hand-built abstractions.
+    nominal: Vec<Option<CellId>>,
     stats: AbstractionStats,
 }
 
@@ -460,26 +479,29 @@ impl Abstraction {
         }
         let dim = partition.dim();
         // Per cell: the successor count of each input and the successors, concatenated.
-        let rows: Vec<(Vec<u32>, Vec<CellId>)> = (0..n_cells as u32)
+        let rows: Vec<Row> = (0..n_cells as u32)
             .into_par_iter()
             .map_init(
                 || Rk4::new(dim),
-                |rk4, c| -> Result<(Vec<u32>, Vec<CellId>)> {
+                |rk4, c| -> Result<Row> {
                     let cell = partition.cell(CellId(c));
-                    let mut counts = Vec::with_capacity(n_inputs);
-                    let mut succs = Vec::new();
+                    let mut row = Row::with_capacity(n_inputs);
                     for input in over.inputs().input_ids() {
                         let reach = over.reach_box(&cell, input, rk4)?;
                         match over.successors(&reach) {
-                            Successors::Inadmissible => counts.push(0),
+                            Successors::Inadmissible => {
+                                row.counts.push(0);
+                                row.nominal.push(None);
+                            }
                             Successors::Cells(range) => {
-                                let before = succs.len();
-                                partition.for_each_in_range(&range, |id| succs.push(id));
-                                counts.push((succs.len() - before) as u32);
+                                let before = row.succs.len();
+                                partition.for_each_in_range(&range, |id| row.succs.push(id));
+                                row.counts.push((row.succs.len() - before) as u32);
+                                row.nominal.push(partition.cell_of(&reach.centre()));
                             }
                         }
                     }
-                    Ok((counts, succs))
+                    Ok(row)
                 },
             )
             .collect::<Result<Vec<_>>>()?;
@@ -515,9 +537,10 @@ impl Abstraction {
         }
         let rows = per_pair
             .chunks(n_inputs.max(1))
-            .map(|chunk| {
-                let counts = chunk.iter().map(|r| r.len() as u32).collect();
-                (counts, chunk.concat())
+            .map(|chunk| Row {
+                counts: chunk.iter().map(|r| r.len() as u32).collect(),
+                succs: chunk.concat(),
+                nominal: vec![None; chunk.len()],
             })
             .collect();
         Ok(Abstraction::from_rows(n_cells, n_inputs, rows))
@@ -525,18 +548,20 @@ impl Abstraction {
 
     /// The compressed store from per-cell rows (successor count per input, successors
     /// concatenated in input order, each list ascending).
-    fn from_rows(n_cells: usize, n_inputs: usize, rows: Vec<(Vec<u32>, Vec<CellId>)>) -> Self {
-        let n_transitions: usize = rows.iter().map(|r| r.1.len()).sum();
+    fn from_rows(n_cells: usize, n_inputs: usize, rows: Vec<Row>) -> Self {
+        let n_transitions: usize = rows.iter().map(|r| r.succs.len()).sum();
         let mut post_ptr = Vec::with_capacity(n_cells * n_inputs + 1);
         let mut post = Vec::with_capacity(n_transitions);
+        let mut nominal = Vec::with_capacity(n_cells * n_inputs);
         post_ptr.push(0);
-        for (counts, succs) in rows {
+        for row in rows {
             let mut offset = 0usize;
-            for count in counts {
+            for count in row.counts {
                 offset += count as usize;
                 post_ptr.push(post.len() + offset);
             }
-            post.extend(succs);
+            post.extend(row.succs);
+            nominal.extend(row.nominal);
         }
         // Pre lists by counting sort over the successor; pairs visited in ascending order.
         let mut pre_ptr = vec![0usize; n_cells + 1];
@@ -569,7 +594,8 @@ impl Abstraction {
         let store_bytes = post_ptr.len() * size_of::<usize>()
             + post.len() * size_of::<CellId>()
             + pre_ptr.len() * size_of::<usize>()
-            + pre.len() * size_of::<u32>();
+            + pre.len() * size_of::<u32>()
+            + nominal.len() * size_of::<Option<CellId>>();
         let stats = AbstractionStats {
             cells: n_cells,
             inputs: n_inputs,
@@ -581,7 +607,7 @@ impl Abstraction {
             pairs_per_sec: 0.0,
             store_bytes,
         };
-        Abstraction { n_cells, n_inputs, post_ptr, post, pre_ptr, pre, stats }
+        Abstraction { n_cells, n_inputs, post_ptr, post, pre_ptr, pre, nominal, stats }
     }
 
     /// Number of cells.
@@ -632,6 +658,11 @@ impl Abstraction {
             .map(move |p| (CellId(p / n_inputs), InputId(p % n_inputs)))
     }
 
+    /// The cell of the nominal successor of a pair (the centre of its reach box), if known.
+    pub fn nominal_successor(&self, cell: CellId, input: InputId) -> Option<CellId> {
+        self.nominal[self.pair(cell, input)]
+    }
+
     /// The number of successors of a pair (the counter of SCOTS's Algorithm 2).
     pub fn n_post(&self, cell: CellId, input: InputId) -> usize {
         self.post(cell, input).len()
@@ -645,6 +676,7 @@ impl Abstraction {
             && self.post == other.post
             && self.pre_ptr == other.pre_ptr
             && self.pre == other.pre
+            && self.nominal == other.nominal
     }
 }
 

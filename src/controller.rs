@@ -200,6 +200,11 @@ impl Controller {
 
     /// The input applied at a cell in a mode: least steps-to-go, then the smallest |u| (infinity
     /// norm), then the lowest id. `None` if the cell is outside the mode's domain.
+    ///
+    /// A plan's steps-to-go is a best case, which many inputs share (any input whose successors
+    /// include a closer cell). Among those it prefers the input whose nominal successor (the
+    /// cell of x(tau, s, u), the reach box's centre) is closest to the waypoint, as a planner
+    /// reading the abstraction's most likely edge would; then the closest worst successor.
     pub fn choose(
         &self,
         abstraction: &Abstraction,
@@ -208,9 +213,21 @@ impl Controller {
         cell: CellId,
     ) -> Option<(InputId, u32)> {
         let magnitude = |u: InputId| inputs.input(u).iter().map(|v| v.abs()).fold(0.0, f64::max);
-        self.allowed_inputs(abstraction, mode, cell)
-            .into_iter()
-            .min_by(|a, b| a.1.cmp(&b.1).then(magnitude(a.0).total_cmp(&magnitude(b.0))).then(a.0.cmp(&b.0)))
+        let plan_spread = |u: InputId| match self.kind {
+            SynthesisKind::Sound => (0, 0),
+            SynthesisKind::Plan => {
+                let value = &self.stages[mode].value;
+                let nominal =
+                    abstraction.nominal_successor(cell, u).and_then(|s| value[s.index()]).unwrap_or(u32::MAX);
+                (nominal, worst_case(abstraction, value, cell, u).unwrap_or(u32::MAX))
+            }
+        };
+        self.allowed_inputs(abstraction, mode, cell).into_iter().min_by(|a, b| {
+            a.1.cmp(&b.1)
+                .then(plan_spread(a.0).cmp(&plan_spread(b.0)))
+                .then(magnitude(a.0).total_cmp(&magnitude(b.0)))
+                .then(a.0.cmp(&b.0))
+        })
     }
 
     /// The synthesis's figures.

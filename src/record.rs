@@ -256,7 +256,7 @@ fn legend(input: &RecordingInput<'_>, notes: &[String]) -> String {
     };
     let mut md = format!(
         "# {} on the {} plant\n\nController: {kind}. Outcome: **{}**.\n\n\
-         * grey outlines: the cells (hover for id and q; dots are the quantized measurements q)\n\
+         * grey outlines: the cells (hover for id and q); dots: the quantized measurements q, with the cell id (the paper's state k is id k - 1)\n\
          * white outline: the state set X; cyan: the domain (union of cells)\n\
          * shading: the current mode's winning domain, green = few worst-case steps to the waypoint, blue = many\n\
          * coloured outlines: the waypoint targets (`state_space/waypoints`); red: cells winning in no mode\n\
@@ -313,8 +313,8 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
         let labels: Vec<String> = cells
             .iter()
             .map(|c| {
-                let q: Vec<String> = c.q.iter().map(|v| format!("{v:.4}")).collect();
-                format!("{} q=({})", c.id.0, q.join(", "))
+                let q: Vec<String> = c.q.iter().map(|v| format!("{v}")).collect();
+                format!("{}: q = ({})", c.id.0, q.join(", "))
             })
             .collect();
         let thin = (0.002
@@ -330,16 +330,20 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
             &Boxes2D::from_mins_and_sizes(mins, sizes)
                 .with_colors([Color::from_rgb(110, 110, 130)])
                 .with_labels(labels)
-                .with_show_labels(n_cells <= MAX_CELLS_LABELLED)
+                .with_show_labels(false)
                 .with_radii([thin])
                 .with_draw_order(1.0),
         )
         .map_err(err)?;
+        // Small partitions show each cell's id at its q (not the centre for log cells); the boxes
+        // carry "id: q = (...)" for hovering.
         rec.log_static(
             "state_space/plane/q",
             &Points2D::new(cells.iter().map(|c| p2(&c.q)))
                 .with_colors([Color::from_rgb(170, 170, 190)])
                 .with_radii([thin * 1.5])
+                .with_labels(cells.iter().map(|c| c.id.0.to_string()))
+                .with_show_labels(n_cells <= MAX_CELLS_LABELLED)
                 .with_draw_order(2.0),
         )
         .map_err(err)?;
@@ -486,12 +490,7 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
                     &Boxes2D::from_mins_and_sizes([min], [size])
                         .with_colors([Color::from_rgb(255, 230, 0)])
                         .with_radii([0.006])
-                        .with_labels([format!(
-                            "{} q=({:.3}, {:.3})",
-                            cell.0,
-                            c.q[0],
-                            c.q.get(1).copied().unwrap_or(0.0)
-                        )])
+                        .with_labels([cell.0.to_string()])
                         .with_draw_order(15.0),
                 )
                 .map_err(err)?;
