@@ -498,6 +498,7 @@ fn cmd_run(
                 sound_abstraction: world.abstraction.is_sound(),
                 trace: &trace,
                 arm_length_m: world.rod().map_or(1.0, |rod| rod.length_m),
+                max_cells_drawn: symbench::record::MAX_CELLS_DRAWN,
             };
             Some(symbench::record::record(p, &input)?)
         }

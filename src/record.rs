@@ -58,6 +58,8 @@ pub struct RecordingInput<'a> {
     pub trace: &'a Trace,
     /// Length of the drawn link, m (the Rapier arm's derived length, or 1 for the ODE plant).
     pub arm_length_m: f64,
+    /// Above this many cells the partition is not drawn box by box (normally [`MAX_CELLS_DRAWN`]).
+    pub max_cells_drawn: usize,
 }
 
 /// Figures of a written recording.
@@ -287,7 +289,7 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
     if partition.dim() != 2 {
         notes.push(format!("the state space has {} dimensions; the view shows (x1, x2)", partition.dim()));
     }
-    let draw_cells = n_cells <= MAX_CELLS_DRAWN;
+    let draw_cells = n_cells <= input.max_cells_drawn;
 
     // The plane under the view's origin is mirrored so that x2 points up (a transform at the
     // origin itself would define the view's frame and have no effect).
@@ -404,7 +406,8 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
         .map_err(err)?;
     } else {
         notes.push(format!(
-            "the partition has {n_cells} cells, more than {MAX_CELLS_DRAWN}: cells, targets and domains are not drawn box by box; only outlines, the trajectory and the abstraction at the current cell are shown"
+            "the partition has {n_cells} cells, more than {}: cells, targets and domains are not drawn box by box; only outlines, the trajectory and the abstraction at the current cell are shown",
+            input.max_cells_drawn
         ));
     }
 

@@ -168,3 +168,55 @@ fn no_record_writes_nothing() {
     assert_eq!(out.status.code(), Some(0));
     assert!(json_of(&out)["recording"].is_null());
 }
+
+/// A partition above the drawing limit is not drawn box by box, and the recording says so.
+#[test]
+fn partitions_above_the_limit_are_summarised_not_drawn() {
+    use symbench::abstraction::{Abstraction, Overapproximation};
+    use symbench::controller::Controller;
+    use symbench::plant::PlantKind;
+    use symbench::record::{RecordingInput, record};
+    use symbench::sim::{Loop, SimParams};
+    use symbench::world::World;
+
+    let world = World::load(&world("paper-delay-free-plan.toml")).expect("world");
+    let over =
+        Overapproximation::new(&world.partition, world.system.dynamics(), &world.inputs, &world.abstraction)
+            .expect("valid");
+    let abstraction = Abstraction::build(&over).expect("builds");
+    let spec = world.spec.as_ref().expect("spec");
+    let controller = Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis);
+    let mut plant = world.plant(PlantKind::Ode).expect("plant");
+    let parts = Loop {
+        partition: &world.partition,
+        state_set: &world.state_set,
+        abstraction: &abstraction,
+        inputs: &world.inputs,
+        controller: &controller,
+    };
+    let params = SimParams { tau_secs: world.abstraction.tau_secs, horizon_secs: 2.0 };
+    let trace = symbench::sim::run(&parts, plant.as_mut(), &params).expect("runs");
+    let path = temp_dir("limit").join("limited.rrd");
+    let input = RecordingInput {
+        world_name: &world.name,
+        state_set: &world.state_set,
+        over: &over,
+        abstraction: &abstraction,
+        controller: &controller,
+        sound_abstraction: true,
+        trace: &trace,
+        arm_length_m: 1.0,
+        max_cells_drawn: 10,
+    };
+    let stats = record(&path, &input).expect("records");
+    assert_eq!(stats.cells_drawn, 0);
+    assert_eq!(stats.bytes, std::fs::metadata(&path).expect("written").len());
+    let c = read(&path);
+    assert_eq!(c.partition_boxes, 0);
+    assert!(!c.rows.contains_key("/state_space/plane/partition"));
+    assert!(!c.rows.contains_key("/state_space/plane/controller"));
+    // What stays readable is still there, and a note explains the rest.
+    assert!(c.rows.contains_key("/state_space/plane/trajectory"));
+    assert!(c.rows.contains_key("/state_space/plane/current_cell"));
+    assert!(c.text_rows.iter().any(|t| t.contains("25 cells, more than 10")), "{:?}", c.text_rows);
+}
