@@ -289,25 +289,7 @@ impl Controller {
 mod tests {
     use super::*;
     use crate::quantize::{CellSet, Quantizer};
-
-    fn game() -> Abstraction {
-        // As in synth.rs's hand-solved game.
-        Abstraction::from_transitions(
-            6,
-            2,
-            &[
-                (0, 0, vec![0]),
-                (1, 0, vec![0]),
-                (2, 0, vec![0, 1]),
-                (2, 1, vec![0, 2]),
-                (3, 0, vec![3]),
-                (3, 1, vec![0, 3]),
-                (4, 0, vec![2, 5]),
-                (4, 1, vec![1]),
-            ],
-        )
-        .expect("valid game")
-    }
+    use crate::synth::fixtures::game;
 
     fn spec(targets: &[&[usize]], repeat: bool) -> AbstractSpec {
         AbstractSpec {

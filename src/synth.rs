@@ -149,15 +149,16 @@ pub fn best_case(
     abstraction.post(cell, input).iter().filter_map(|s| value[s.index()]).min()
 }
 
+/// Hand-built games shared by the tests of the solvers and the controller.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) mod fixtures {
+    use crate::abstraction::Abstraction;
 
     /// A six-cell, two-input game solved by hand. Target {0}.
     /// cell 0: u0 -> {0}; cell 1: u0 -> {0}; cell 2: u0 -> {0, 1}, u1 -> {0, 2} (self-loop);
     /// cell 3: u0 -> {3} (trap), u1 -> {0, 3} (self-loop); cell 4: u0 -> {2, 5}, u1 -> {1};
     /// cell 5: no admissible input.
-    fn game() -> Abstraction {
+    pub(crate) fn game() -> Abstraction {
         Abstraction::from_transitions(
             6,
             2,
@@ -174,6 +175,12 @@ mod tests {
         )
         .expect("valid game")
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::game;
+    use super::*;
 
     fn mask(n: usize, members: &[usize]) -> Vec<bool> {
         (0..n).map(|i| members.contains(&i)).collect()
