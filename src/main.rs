@@ -313,7 +313,8 @@ fn cmd_check(path: &Path, samples: Option<usize>, as_json: bool) -> Result<ExitC
 }
 
 /// Abstraction and synthesis for a world with a specification.
-struct Synthesized {
+struct Synthesized<'w> {
+    over: Overapproximation<'w>,
     abstraction: Abstraction,
     controller: Controller,
     initial_cell: Option<CellId>,
@@ -330,7 +331,7 @@ fn world_spec(world: &World) -> Result<&WorldSpec, Failure> {
     })
 }
 
-fn synthesize(world: &World) -> Result<Synthesized, Failure> {
+fn synthesize(world: &World) -> Result<Synthesized<'_>, Failure> {
     let spec = world_spec(world)?;
     let over =
         Overapproximation::new(&world.partition, world.system.dynamics(), &world.inputs, &world.abstraction)?;
@@ -338,10 +339,10 @@ fn synthesize(world: &World) -> Result<Synthesized, Failure> {
     let controller = Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis);
     let initial_cell = world.partition.cell_of(&spec.initial_state);
     let initial_winning = initial_cell.is_some_and(|c| controller.value(0, c).is_some());
-    Ok(Synthesized { abstraction, controller, initial_cell, initial_winning })
+    Ok(Synthesized { over, abstraction, controller, initial_cell, initial_winning })
 }
 
-fn synthesis_json(world: &World, s: &Synthesized) -> serde_json::Value {
+fn synthesis_json(world: &World, s: &Synthesized<'_>) -> serde_json::Value {
     let stats = s.controller.stats();
     json!({
         "kind": stats.kind,
@@ -369,7 +370,7 @@ fn controller_label(world: &World, controller: &Controller) -> &'static str {
     }
 }
 
-fn no_controller_message(world: &World, s: &Synthesized) -> String {
+fn no_controller_message(world: &World, s: &Synthesized<'_>) -> String {
     let spec = world.spec.as_ref().map(|w| w.initial_state.clone()).unwrap_or_default();
     match s.initial_cell {
         None => format!("the initial state {spec:?} lies outside the partition's domain: no controller"),
@@ -483,16 +484,10 @@ fn cmd_run(
     let trace = symbench::sim::run(&parts, plant.as_mut(), &params)?;
     let recorded = match &record_path {
         Some(p) => {
-            let over = Overapproximation::new(
-                &world.partition,
-                world.system.dynamics(),
-                &world.inputs,
-                &world.abstraction,
-            )?;
             let input = RecordingInput {
                 world_name: &world.name,
                 state_set: &world.state_set,
-                over: &over,
+                over: &s.over,
                 abstraction: &s.abstraction,
                 controller: &s.controller,
                 sound_abstraction: world.abstraction.is_sound(),

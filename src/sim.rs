@@ -185,7 +185,8 @@ pub fn run(parts: &Loop<'_>, plant: &mut dyn Plant, params: &SimParams) -> Resul
     let max_steps = (params.horizon_secs / params.tau_secs).round() as usize;
     let mut k = 0usize;
     let outcome = loop {
-        let t_secs = k as f64 * params.tau_secs;
+        // k·tau rounded to the nanosecond, so that 63 · 0.2 reads 12.6 rather than 12.600000000000001.
+        let t_secs = (k as f64 * params.tau_secs * 1e9).round() / 1e9;
         let x = plant.state();
         let event = |kind| Event { t_secs, step: k, kind };
         if x.iter().any(|v| !v.is_finite()) {
