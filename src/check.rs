@@ -72,8 +72,32 @@ pub struct CheckReport {
     pub counterexamples: Vec<Counterexample>,
     /// RK4 substeps of the concrete integration.
     pub substeps: usize,
+    /// The largest difference, over admissible pairs, between the abstraction's nominal successor
+    /// and the same start integrated with the checker's substeps: an estimate of the nominal RK4's
+    /// error, which `integration_margin` must cover.
+    pub max_nominal_error: f64,
+    /// The abstraction's `integration_margin`.
+    pub integration_margin: f64,
     /// Wall-clock seconds.
     pub check_secs: f64,
+}
+
+/// What one cell's pairs contributed.
+#[derive(Default)]
+struct CellOutcome {
+    pairs: usize,
+    points: usize,
+    violations: usize,
+    violating_pairs: usize,
+    max_nominal_error: f64,
+    examples: Vec<Counterexample>,
+}
+
+impl CheckReport {
+    /// Whether the estimated error of the nominal integration is within the margin.
+    pub fn margin_covers_integration(&self) -> bool {
+        self.max_nominal_error <= self.integration_margin
+    }
 }
 
 /// The sample points of a cell: a grid of `g` points per axis over the closed cell (corners
@@ -144,7 +168,6 @@ pub fn check(
     let dynamics = over.dynamics();
     let tau = over.params().tau_secs;
     let dim = partition.dim();
-    type CellOutcome = (usize, usize, usize, usize, Vec<Counterexample>);
     let per_cell: Vec<CellOutcome> = (0..partition.n_cells() as u32)
         .into_par_iter()
         .map_init(
@@ -153,28 +176,35 @@ pub fn check(
                 let cell_id = CellId(c);
                 let cell = partition.cell(cell_id);
                 let points = sample_points(&cell.bounds(), cell_id, params);
-                let (mut pairs, mut sims, mut violations, mut bad_pairs) = (0, 0, 0, 0);
-                let mut examples = Vec::new();
+                let mut out = CellOutcome::default();
+                let start_point = over.nominal_start(&cell);
                 for input in inputs.input_ids() {
                     let listed = abstraction.post(cell_id, input);
                     if listed.is_empty() {
                         continue;
                     }
-                    pairs += 1;
+                    out.pairs += 1;
                     let u = inputs.input(input);
+                    // The nominal RK4's own error, against the checker's finer integration.
+                    if let Ok(nominal) = over.nominal_post(&start_point, input, rk4) {
+                        let mut fine = start_point.clone();
+                        rk4.integrate(|x, dx| dynamics.rhs(x, u, dx), &mut fine, tau, params.substeps);
+                        let error = nominal.iter().zip(&fine).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                        out.max_nominal_error = out.max_nominal_error.max(error);
+                    }
                     let mut pair_bad = false;
                     for x in &points {
-                        sims += 1;
+                        out.points += 1;
                         let mut y = x.clone();
                         rk4.integrate(|x, dx| dynamics.rhs(x, u, dx), &mut y, tau, params.substeps);
                         let related = related_cells(partition, &y);
                         let missing: Vec<CellId> =
                             related.iter().copied().filter(|s| listed.binary_search(s).is_err()).collect();
                         if related.is_empty() || !missing.is_empty() {
-                            violations += 1;
+                            out.violations += 1;
                             pair_bad = true;
-                            if examples.len() < params.max_counterexamples {
-                                examples.push(Counterexample {
+                            if out.examples.len() < params.max_counterexamples {
+                                out.examples.push(Counterexample {
                                     cell: cell_id,
                                     input,
                                     u: u.to_vec(),
@@ -188,10 +218,10 @@ pub fn check(
                         }
                     }
                     if pair_bad {
-                        bad_pairs += 1;
+                        out.violating_pairs += 1;
                     }
                 }
-                (pairs, sims, violations, bad_pairs, examples)
+                out
             },
         )
         .collect();
@@ -202,15 +232,18 @@ pub fn check(
         violating_pairs: 0,
         counterexamples: Vec::new(),
         substeps: params.substeps,
+        max_nominal_error: 0.0,
+        integration_margin: over.params().integration_margin,
         check_secs: 0.0,
     };
-    for (pairs, sims, violations, bad_pairs, examples) in per_cell {
-        report.pairs_checked += pairs;
-        report.points_checked += sims;
-        report.violations += violations;
-        report.violating_pairs += bad_pairs;
+    for out in per_cell {
+        report.pairs_checked += out.pairs;
+        report.points_checked += out.points;
+        report.violations += out.violations;
+        report.violating_pairs += out.violating_pairs;
+        report.max_nominal_error = report.max_nominal_error.max(out.max_nominal_error);
         let room = params.max_counterexamples.saturating_sub(report.counterexamples.len());
-        report.counterexamples.extend(examples.into_iter().take(room));
+        report.counterexamples.extend(out.examples.into_iter().take(room));
     }
     report.check_secs = start.elapsed().as_secs_f64();
     Ok(report)

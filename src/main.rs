@@ -250,6 +250,9 @@ fn check_json(report: &CheckReport) -> serde_json::Value {
         "violations": report.violations,
         "violating_pairs": report.violating_pairs,
         "substeps": report.substeps,
+        "max_nominal_error": report.max_nominal_error,
+        "integration_margin": report.integration_margin,
+        "margin_covers_integration": report.margin_covers_integration(),
         "check_secs": report.check_secs,
         "counterexamples": report.counterexamples,
     })
@@ -291,6 +294,12 @@ fn cmd_check(path: &Path, samples: Option<usize>, as_json: bool) -> Result<ExitC
         println!(
             "checked      {} admissible pairs, {} simulations in {:.3} s",
             report.pairs_checked, report.points_checked, report.check_secs
+        );
+        println!(
+            "integration  nominal RK4 error at most {:.2e} against the checker's, margin {:.2e}{}",
+            report.max_nominal_error,
+            report.integration_margin,
+            if report.margin_covers_integration() { "" } else { " (WARNING: the margin does not cover it)" }
         );
         println!("violations   {} (in {} pairs)", report.violations, report.violating_pairs);
         for c in &report.counterexamples {

@@ -74,10 +74,25 @@ fn checker_finds_no_violation_on_sound_worlds() {
         let out = symbench(&["check", arg(&world(name)), "--samples", samples, "--json"]);
         let j = json_of(&out);
         assert_eq!(j["violations"], 0, "{name}: {j}");
+        assert_eq!(j["margin_covers_integration"], true, "{name}: {j}");
         assert!(j["pairs_checked"].as_u64().unwrap_or(0) > 0);
         assert!(j["points_checked"].as_u64().unwrap_or(0) >= j["pairs_checked"].as_u64().unwrap_or(0) * 10);
         assert_eq!(out.status.code(), Some(0), "{name}");
     }
+}
+
+/// The checker estimates the nominal RK4's error and says when the margin does not cover it.
+#[test]
+fn checker_reports_an_integration_margin_that_is_too_small() {
+    let text = variant(
+        "paper-delay-free.toml",
+        "tau_secs = 0.2",
+        "tau_secs = 0.2\nnominal_substeps = 1\nintegration_margin = 0.0",
+    );
+    let path = write_world("coarse-rk4.toml", &text);
+    let j = json_of(&symbench(&["check", arg(&path), "--json"]));
+    assert_eq!(j["margin_covers_integration"], false, "{j}");
+    assert!(j["max_nominal_error"].as_f64().unwrap_or(0.0) > 1e-6, "{j}");
 }
 
 #[test]
