@@ -45,7 +45,11 @@ impl InputSet {
             count = count.saturating_mul(axis.n_cells() as u128);
         }
         if count > u32::MAX as u128 {
-            return Err(Error::TooLarge { what: "the input set".into(), count, limit: u32::MAX as u128 });
+            return Err(Error::TooLarge {
+                what: "the input set (input ids are u32)".into(),
+                count,
+                limit: u32::MAX as u128,
+            });
         }
         let mut values = Vec::with_capacity(count as usize * axes.len());
         let mut multi = vec![0usize; axes.len()];
@@ -94,6 +98,24 @@ impl InputSet {
 
 fn distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+/// The largest number of (cell, input) pairs an abstraction may have: about 30 bytes of row
+/// pointers and counters per pair, so 2^28 pairs stay within the memory of a 24 GB machine even
+/// before any transition is stored. (SCOTS's vehicle benchmark has 4.5 million.)
+pub const MAX_PAIRS: u128 = 1 << 28;
+
+/// Fails if `n_cells × n_inputs` pairs exceed [`MAX_PAIRS`].
+pub fn check_pairs(n_cells: usize, n_inputs: usize) -> Result<()> {
+    let n_pairs = (n_cells as u128) * (n_inputs as u128);
+    if n_pairs > MAX_PAIRS {
+        return Err(Error::TooLarge {
+            what: "the (cell, input) pairs".into(),
+            count: n_pairs,
+            limit: MAX_PAIRS,
+        });
+    }
+    Ok(())
 }
 
 /// Where the nominal trajectory of a cell starts.
@@ -469,14 +491,7 @@ impl Abstraction {
         let partition = over.partition();
         let n_cells = partition.n_cells();
         let n_inputs = over.inputs().n_inputs();
-        let n_pairs = (n_cells as u128) * (n_inputs as u128);
-        if n_pairs > u32::MAX as u128 {
-            return Err(Error::TooLarge {
-                what: "the (cell, input) pairs".into(),
-                count: n_pairs,
-                limit: u32::MAX as u128,
-            });
-        }
+        check_pairs(n_cells, n_inputs)?;
         let dim = partition.dim();
         // Per cell: the successor count of each input and the successors, concatenated.
         let rows: Vec<Row> = (0..n_cells as u32)

@@ -84,6 +84,14 @@ impl Rod {
         }
         let length_m = 3.0 * g / (2.0 * arm.m);
         let inertia_pivot_kg_m2 = mass_kg * length_m * length_m / 3.0;
+        if !(length_m.is_finite() && inertia_pivot_kg_m2.is_finite() && inertia_pivot_kg_m2 > 0.0) {
+            return Err(Error::invalid(
+                "system.m",
+                format!(
+                    "gives a rod the physics cannot represent (L = 3 g/(2 m) = {length_m:e} m, I_pivot = {inertia_pivot_kg_m2:e} kg m^2); use --plant ode"
+                ),
+            ));
+        }
         Ok(Rod {
             mass_kg,
             length_m,

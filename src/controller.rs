@@ -69,6 +69,27 @@ pub struct Controller {
     pub synth_secs: f64,
 }
 
+/// Where a repeating sequence may start a new cycle in the first stage: cells of its domain off its
+/// waypoint, and cells on the waypoint with an input whose successors all (sound) or some (plan)
+/// lie in its domain, because the next visit takes at least one step.
+fn restart_set(abstraction: &Abstraction, first: &Stage, kind: SynthesisKind) -> CellMask {
+    let domain: CellMask = first.value.iter().map(Option::is_some).collect();
+    (0..abstraction.n_cells())
+        .map(|c| {
+            let cell = CellId(c as u32);
+            domain[c]
+                && (!first.target[c]
+                    || abstraction.admissible_inputs(cell).any(|u| {
+                        let post = abstraction.post(cell, u);
+                        match kind {
+                            SynthesisKind::Sound => post.iter().all(|s| domain[s.index()]),
+                            SynthesisKind::Plan => post.iter().any(|s| domain[s.index()]),
+                        }
+                    }))
+        })
+        .collect()
+}
+
 /// The synthesis's figures.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SynthesisStats {
@@ -118,7 +139,9 @@ impl Controller {
             SynthesisKind::Plan => plan_distance(abstraction, target, &spec.avoid),
         };
         // Backward chain: stage k reaches T_k ∩ dom(stage k+1). With `repeat`, the last stage must
-        // end in dom(stage 0); iterate until that domain stops shrinking (a greatest fixed point).
+        // end where the next cycle can start: in dom(stage 0) off its waypoint, or on the waypoint
+        // with an input that stays in dom(stage 0), since a new visit takes at least one step.
+        // Iterate until that set stops shrinking (a greatest fixed point; all steps are monotone).
         let mut first_domain: CellMask = vec![true; n_cells];
         let mut iterations = 0;
         let stages = loop {
@@ -135,7 +158,7 @@ impl Controller {
             if !spec.repeat {
                 break stages;
             }
-            let domain: CellMask = stages[0].value.iter().map(Option::is_some).collect();
+            let domain = restart_set(abstraction, &stages[0], kind);
             if domain == first_domain {
                 break stages;
             }
@@ -153,6 +176,8 @@ impl Controller {
     }
 
     /// Number of modes.
+    ///
+    /// (See [`restart_set`] for where a repeating sequence may start its next cycle.)
     pub fn n_modes(&self) -> usize {
         self.stages.len()
     }
@@ -186,6 +211,8 @@ impl Controller {
             let winning: CellMask = stage.value.iter().map(Option::is_some).collect();
             return safe_inputs(abstraction, &winning, cell).into_iter().map(|u| (u, 0)).collect();
         }
+        // On the waypoint itself (value 0: only right after a repeating sequence wrapped round)
+        // the next visit must take at least one step: any input that stays in the mode's domain.
         abstraction
             .admissible_inputs(cell)
             .filter_map(|u| {
@@ -193,7 +220,7 @@ impl Controller {
                     SynthesisKind::Sound => worst_case(abstraction, &stage.value, cell, u)?,
                     SynthesisKind::Plan => best_case(abstraction, &stage.value, cell, u)?,
                 };
-                (v < here).then_some((u, v + 1))
+                (v < here || here == 0).then_some((u, v + 1))
             })
             .collect()
     }
@@ -245,11 +272,14 @@ impl Controller {
     }
 
     /// Writes the controller as JSON: per mode, each winning cell's allowed inputs and steps-to-go.
+    /// `sound_abstraction` says whether the abstraction it was synthesized on is sound; only a
+    /// sound controller on a sound abstraction is exported as `"guaranteed": true`.
     pub fn export_json(
         &self,
         out: &mut dyn std::io::Write,
         abstraction: &Abstraction,
         inputs: &InputSet,
+        sound_abstraction: bool,
     ) -> std::io::Result<()> {
         let modes: Vec<serde_json::Value> = self
             .stages
@@ -275,7 +305,7 @@ impl Controller {
             "format": "symbench-controller",
             "version": 1,
             "kind": self.kind.name(),
-            "guaranteed": self.kind == SynthesisKind::Sound,
+            "guaranteed": self.kind == SynthesisKind::Sound && sound_abstraction,
             "safety": self.safety,
             "repeat": self.repeat,
             "modes": modes,
@@ -329,9 +359,19 @@ mod tests {
         // {1} then {0} forever: from 0 nothing leads back to 1, so the cycle is not winnable.
         let c = Controller::synthesize(&g, &spec(&[&[1], &[0]], true), SynthesisKind::Sound);
         assert_eq!(c.stats().winning_cells, 0);
+        // {1} forever is not: cell 1's only input leads to 0, outside the domain, so no second
+        // visit can start (a plain reach game would call cells 1 and 4 winning).
+        let c = Controller::synthesize(&g, &spec(&[&[1]], true), SynthesisKind::Sound);
+        assert_eq!(c.stats().winning_cells, 0);
+        assert_eq!(
+            Controller::synthesize(&g, &spec(&[&[1]], false), SynthesisKind::Sound).stats().winning_cells,
+            2
+        );
         // {0} forever is winnable from 0, 1, 2 and 4 (0 stays in 0).
         let c = Controller::synthesize(&g, &spec(&[&[0]], true), SynthesisKind::Sound);
         assert_eq!(c.stats().winning_per_mode, vec![4]);
+        // On the waypoint right after a wrap, the controller takes the input that stays.
+        assert_eq!(c.choose(&g, &inputs(), 0, CellId(0)), Some((InputId(0), 1)));
     }
 
     #[test]

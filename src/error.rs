@@ -43,7 +43,7 @@ pub enum Error {
         message: String,
     },
     /// The partition or the abstraction does not fit the id types (`u32` cell and input ids).
-    #[error("{what} is too large: {count} exceeds the limit {limit} of the id type")]
+    #[error("{what}: {count} exceeds the limit {limit}")]
     TooLarge {
         /// What overflowed (cells, pairs, transitions).
         what: String,
@@ -53,7 +53,9 @@ pub enum Error {
         limit: u128,
     },
     /// A user-supplied dynamics produced a non-finite value.
-    #[error("the dynamics returned a non-finite value at x = {x:?}, u = {u:?}")]
+    #[error(
+        "the dynamics returned a non-finite value integrating from x = {x:?} with u = {u:?} (check abstraction.tau_secs and the system's parameters)"
+    )]
     NonFinite {
         /// The state.
         x: Vec<f64>,

@@ -72,7 +72,11 @@ impl Partition {
         // One id is kept free so that counts and `n_cells` itself fit u32 as well.
         let limit = u32::MAX as u128;
         if count > limit {
-            return Err(Error::TooLarge { what: "the partition's cells".into(), count, limit });
+            return Err(Error::TooLarge {
+                what: "the partition's cells (cell ids are u32)".into(),
+                count,
+                limit,
+            });
         }
         let mut strides = vec![1usize; axes.len()];
         for i in (0..axes.len() - 1).rev() {

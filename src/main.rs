@@ -144,7 +144,8 @@ fn main() -> ExitCode {
     match run(cli.command) {
         Ok(code) => code,
         Err(Failure(e)) => {
-            eprintln!("error: {e:#}");
+            // The crate's errors already include their causes; `{e}` prints each once.
+            eprintln!("error: {e}");
             ExitCode::from(2)
         }
     }
@@ -371,11 +372,44 @@ fn synthesis_json(world: &World, s: &Synthesized<'_>) -> serde_json::Value {
 /// What a controller is, in words that never overstate it.
 fn controller_label(world: &World, controller: &Controller) -> &'static str {
     match (controller.kind, world.abstraction.is_sound()) {
-        (SynthesisKind::Sound, true) => "sound controller (guaranteed by the feedback refinement relation)",
+        (SynthesisKind::Sound, true) => {
+            "sound controller (guaranteed by the feedback refinement relation for the arm's ODE model)"
+        }
         (SynthesisKind::Sound, false) => "controller on an UNSOUND abstraction (no guarantee)",
         (SynthesisKind::Plan, _) => {
             "paper-like existential PLAN (not a guarantee; validated only by simulation)"
         }
+    }
+}
+
+/// Whether the controller's guarantee carries over to the plant that ran: `holds` on the model
+/// it was built from (the delay-free ODE), `conditional` on the Rapier arm when the world's
+/// disturbance bound w is meant to cover the mismatch (which `plant-check` measures), `none`
+/// otherwise (a plan, an unsound abstraction, delays the abstraction ignores, or w = 0 on Rapier).
+fn guarantee_on_plant(
+    world: &World,
+    controller: &Controller,
+    plant: PlantChoice,
+) -> (&'static str, &'static str) {
+    let guaranteed = controller.kind == SynthesisKind::Sound && world.abstraction.is_sound();
+    let covered_by_w = world.abstraction.disturbance.iter().any(|w| *w > 0.0);
+    match (guaranteed, world.delays.is_delay_free(), plant) {
+        (false, _, _) => ("none", "none: the controller is not a guarantee"),
+        (true, false, _) => (
+            "none",
+            "none: the plant has delays that the delay-free abstraction does not model (an experiment)",
+        ),
+        (true, true, PlantChoice::Ode) => {
+            ("holds", "holds: this plant is the model the abstraction was built from")
+        }
+        (true, true, PlantChoice::Rapier) if covered_by_w => (
+            "conditional",
+            "conditional: holds if abstraction.disturbance covers the Rapier arm's mismatch (measure it with plant-check)",
+        ),
+        (true, true, PlantChoice::Rapier) => (
+            "none",
+            "none on the Rapier arm: it differs from the ODE by O(dt) and abstraction.disturbance is 0 (see plant-check)",
+        ),
     }
 }
 
@@ -400,7 +434,7 @@ fn cmd_synth(path: &Path, as_json: bool, export: Option<&Path>) -> Result<ExitCo
     let s = synthesize(&world)?;
     if let Some(file) = export {
         symbench::output::write_atomically(file, |out| {
-            s.controller.export_json(out, &s.abstraction, &world.inputs)
+            s.controller.export_json(out, &s.abstraction, &world.inputs, world.abstraction.is_sound())
         })?;
     }
     if as_json {
@@ -503,6 +537,7 @@ fn cmd_run(
                 trace: &trace,
                 arm_length_m: world.rod().map_or(1.0, |rod| rod.length_m),
                 max_cells_drawn: symbench::record::MAX_CELLS_DRAWN,
+                guarantee_on_plant: guarantee_on_plant(&world, &s.controller, plant_choice).1,
             };
             Some(symbench::record::record(p, &input)?)
         }
@@ -534,6 +569,7 @@ fn cmd_run(
                 "final_state": trace.steps.last().map(|st| st.x.clone()),
                 "dt_secs": world.simulation.dt_secs,
                 "delays": delays_json(&world.delays),
+                "guarantee_on_plant": guarantee_on_plant(&world, &s.controller, plant_choice).0,
                 "max_input_difference": max_input_difference,
             },
             "recording": recorded.as_ref().map(|r| r.path.clone()),
@@ -561,18 +597,31 @@ fn cmd_run(
         }
         println!("plant        {}", plant_label(&world, trace.plant));
         println!("delays       {}", delays_label(&world.delays));
+        println!("guarantee    {}", guarantee_on_plant(&world, &s.controller, plant_choice).1);
         if !world.delays.is_delay_free() {
             println!(
                 "input        the applied input lags the commanded one by r; largest difference {max_input_difference}"
             );
         }
-        println!("waypoints    {} of {} reached", waypoints_reached, s.controller.n_modes());
-        match trace.completion_secs {
-            Some(t) if trace.spec_met() => println!(
-                "completed    in {t:.1} s ({} sampling periods)",
-                (t / world.abstraction.tau_secs).round()
-            ),
-            _ => {}
+        if s.controller.repeat {
+            println!(
+                "waypoints    {} visits, {} full cycles of {} waypoints",
+                waypoints_reached,
+                trace.cycles,
+                s.controller.n_modes()
+            );
+            if let Some(t) = trace.completion_secs {
+                println!("last cycle   completed at {t:.1} s");
+            }
+        } else {
+            println!("waypoints    {} of {} reached", waypoints_reached, s.controller.n_modes());
+            match trace.completion_secs {
+                Some(t) if trace.spec_met() => println!(
+                    "completed    in {t:.1} s ({} sampling periods)",
+                    (t / world.abstraction.tau_secs).round()
+                ),
+                _ => {}
+            }
         }
         println!("cells        {} distinct cells visited", trace.cells_visited());
         println!("outcome      {} after {} steps", trace.outcome.name(), trace.steps.len().saturating_sub(1));

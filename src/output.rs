@@ -17,6 +17,16 @@ pub fn temporary_path(path: &Path) -> PathBuf {
 /// Fails early, before any computation, if `path` cannot be created: probes by creating and
 /// removing the temporary file the write will use. Leaves nothing behind.
 pub fn check_writable(path: &Path) -> Result<()> {
+    let not_a_file = |what: &str| Error::Write {
+        file: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("{what}; give a file name")),
+    };
+    if path.is_dir() {
+        return Err(not_a_file("is a folder"));
+    }
+    if path.file_name().is_none() || path.as_os_str().to_string_lossy().ends_with('/') {
+        return Err(not_a_file("names no file"));
+    }
     let tmp = temporary_path(path);
     OpenOptions::new()
         .write(true)

@@ -171,7 +171,17 @@ pub enum Quantizer {
 }
 
 /// Largest number of cells per axis (cell ids are `u32`).
-const MAX_AXIS_CELLS: u128 = u32::MAX as u128;
+/// The largest number of cells on one axis. Far below the `u32` id limit, so that an axis is
+/// refused before it is allocated; the product of the axes is limited separately.
+pub const MAX_AXIS_CELLS: u128 = 1 << 24;
+
+fn too_many(count: f64) -> Error {
+    Error::TooLarge {
+        what: "cells on one axis".into(),
+        count: if count.is_finite() && count >= 0.0 { count as u128 } else { u128::MAX },
+        limit: MAX_AXIS_CELLS,
+    }
+}
 
 impl Quantizer {
     /// A uniform quantizer with step `eta`.
@@ -226,11 +236,7 @@ impl Quantizer {
                 let k_max = (hi / eta + 0.5 - tol).ceil() - 1.0;
                 let count = k_max - k_min + 1.0;
                 if !(count.is_finite()) || count > MAX_AXIS_CELLS as f64 {
-                    return Err(Error::TooLarge {
-                        what: "cells on one axis".into(),
-                        count: if count.is_finite() { count as u128 } else { u128::MAX },
-                        limit: MAX_AXIS_CELLS,
-                    });
+                    return Err(too_many(count));
                 }
                 let (k_min, k_max) = (k_min as i64, k_max as i64);
                 Ok((k_min..=k_max)
@@ -241,7 +247,11 @@ impl Quantizer {
                     .collect())
             }
             Quantizer::Zoom { lambda_delta, m_max } => {
-                let m = m_max as i64;
+                let count = 2.0 * f64::from(m_max) + 1.0;
+                if count > MAX_AXIS_CELLS as f64 {
+                    return Err(too_many(count));
+                }
+                let m = i64::from(m_max);
                 Ok((-m..=m)
                     .map(|k| {
                         let k = k as f64;
@@ -255,6 +265,13 @@ impl Quantizer {
             }
             Quantizer::Logarithmic(log) => {
                 let reach = lo.abs().max(hi.abs());
+                // Levels per side: about ln(reach/a)/ln((1+eta)/(1-eta)); refuse before looping.
+                let per_side =
+                    (reach / log.dead_zone()).ln().max(0.0) / ((1.0 + log.eta()) / (1.0 - log.eta())).ln();
+                let count = 2.0 * (per_side + 2.0) + 1.0;
+                if !count.is_finite() || count > MAX_AXIS_CELLS as f64 {
+                    return Err(too_many(count));
+                }
                 let mut positive = Vec::new();
                 let mut k = 1u32;
                 // Levels grow geometrically, so this loop is short (about ln(reach/a)/ln(1/rho)).
@@ -512,6 +529,11 @@ mod tests {
     fn huge_uniform_axis_is_an_error_not_an_allocation() {
         let q = Quantizer::uniform(1e-12).expect("valid");
         assert!(matches!(q.axis(-1e3, 1e3, CellSet::LevelsInX), Err(Error::TooLarge { .. })));
+        // The same for the quantizers whose cell count is not a division: log and zoom.
+        let log = Quantizer::Logarithmic(Logarithmic::from_eta_a(1e-9, 1e-6).expect("valid"));
+        assert!(matches!(log.axis(-1.0, 1.0, CellSet::LevelsInX), Err(Error::TooLarge { .. })));
+        let zoom = Quantizer::zoom(1e-9, 4_000_000_000).expect("valid");
+        assert!(matches!(zoom.axis(-1.0, 1.0, CellSet::CoverX), Err(Error::TooLarge { .. })));
     }
 }
 

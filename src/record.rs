@@ -35,6 +35,8 @@ pub const MAX_CELLS_DRAWN: usize = 100_000;
 pub const MAX_CELLS_LABELLED: usize = 100;
 /// Up to this many transitions, the whole transition graph is drawn as a static layer.
 pub const MAX_TRANSITIONS_DRAWN: usize = 5_000;
+/// The growing trajectory is re-sent at most this many times per recording.
+pub const MAX_TRAJECTORY_UPDATES: usize = 1_000;
 /// The entity under which the state plane is drawn (x2 mirrored to point up).
 pub const PLANE: &str = "state_space/plane";
 /// Pixels along the longer side of the rasterised controller domains.
@@ -60,6 +62,8 @@ pub struct RecordingInput<'a> {
     pub arm_length_m: f64,
     /// Above this many cells the partition is not drawn box by box (normally [`MAX_CELLS_DRAWN`]).
     pub max_cells_drawn: usize,
+    /// Whether the controller's guarantee carries over to the plant that ran, in words.
+    pub guarantee_on_plant: &'a str,
 }
 
 /// Figures of a written recording.
@@ -251,13 +255,13 @@ impl PhysicsRow {
 fn legend(input: &RecordingInput<'_>, notes: &[String]) -> String {
     let kind = match (input.controller.kind, input.sound_abstraction) {
         (SynthesisKind::Sound, true) => {
-            "a **sound controller**, guaranteed by the feedback refinement relation"
+            "a **sound controller**, guaranteed by the feedback refinement relation for the ODE model"
         }
         (SynthesisKind::Sound, false) => "a controller on an **UNSOUND abstraction** (no guarantee)",
         (SynthesisKind::Plan, _) => "a paper-like existential **plan**, NOT a guarantee",
     };
     let mut md = format!(
-        "# {} on the {} plant\n\nController: {kind}. Outcome: **{}**.\n\n\
+        "# {} on the {} plant\n\nController: {kind}. Guarantee on this plant: {}. Outcome: **{}**.\n\n\
          * grey outlines: the cells (hover for id and q); dots: the quantized measurements q, with the cell id (the paper's state k is id k - 1)\n\
          * white outline: the state set X; cyan: the domain (union of cells)\n\
          * shading: the current mode's winning domain, green = few worst-case steps to the waypoint, blue = many\n\
@@ -266,6 +270,7 @@ fn legend(input: &RecordingInput<'_>, notes: &[String]) -> String {
          * white line and dots: the trajectory and the sampled states; red dot: the state at physics resolution\n",
         input.world_name,
         input.trace.plant,
+        input.guarantee_on_plant,
         input.trace.outcome.name()
     );
     for note in notes {
@@ -448,6 +453,7 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
     // trajectory, events.
     let mut rk4 = Rk4::new(partition.dim());
     let mut path_points: Vec<[f32; 2]> = Vec::new();
+    let trajectory_stride = trace.steps.len().div_ceil(MAX_TRAJECTORY_UPDATES).max(1);
     let mut last_mode = None;
     let max_value: Vec<u32> =
         controller.stages.iter().map(|s| s.value.iter().flatten().copied().max().unwrap_or(0)).collect();
@@ -468,22 +474,27 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
             last_mode = Some(step.mode);
         }
         path_points.push(p2(&step.x));
-        rec.log(
-            "state_space/plane/trajectory",
-            &LineStrips2D::new([path_points.clone()])
-                .with_colors([Color::WHITE])
-                .with_radii([0.004])
-                .with_draw_order(20.0),
-        )
-        .map_err(err)?;
-        rec.log(
-            "state_space/plane/samples",
-            &Points2D::new(path_points.clone())
-                .with_colors([Color::WHITE])
-                .with_radii([0.008])
-                .with_draw_order(21.0),
-        )
-        .map_err(err)?;
+        // The growing line is re-sent whole, so long runs send it at most MAX_TRAJECTORY_UPDATES
+        // times (and always at the last instant) to keep the recording linear in the run.
+        let last = step.k + 1 == trace.steps.len();
+        if step.k % trajectory_stride == 0 || last {
+            rec.log(
+                "state_space/plane/trajectory",
+                &LineStrips2D::new([path_points.clone()])
+                    .with_colors([Color::WHITE])
+                    .with_radii([0.004])
+                    .with_draw_order(20.0),
+            )
+            .map_err(err)?;
+            rec.log(
+                "state_space/plane/samples",
+                &Points2D::new(path_points.clone())
+                    .with_colors([Color::WHITE])
+                    .with_radii([0.008])
+                    .with_draw_order(21.0),
+            )
+            .map_err(err)?;
+        }
         match step.cell {
             Some(cell) => {
                 let c = partition.cell(cell);

@@ -216,9 +216,12 @@ pub fn run(parts: &Loop<'_>, plant: &mut dyn Plant, params: &SimParams) -> Resul
                 if next == controller.n_modes() {
                     trace.completion_secs = Some(t_secs);
                     if controller.repeat {
+                        // A new cycle starts; its first waypoint counts only from the next
+                        // instant on (a visit takes at least one step).
                         trace.cycles += 1;
                         trace.events.push(event(EventKind::ModeChange { from: mode, to: 0 }));
                         mode = 0;
+                        break;
                     } else {
                         finished = true;
                         break;

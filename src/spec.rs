@@ -84,6 +84,15 @@ impl Spec {
     /// cell after inward rounding.
     pub fn round(&self, partition: &Partition) -> Result<AbstractSpec> {
         let safe = cells_inside(partition, &self.safe);
+        if count(&safe) == 0 {
+            return Err(Error::invalid(
+                "safe",
+                format!(
+                    "the safe set [{:?}, {:?}] contains no whole cell of the partition after inward rounding",
+                    self.safe.lo, self.safe.hi
+                ),
+            ));
+        }
         let mut avoid: CellMask = safe.iter().map(|s| !s).collect();
         for obstacle in &self.obstacles {
             for (a, m) in avoid.iter_mut().zip(cells_meeting(partition, obstacle)) {

@@ -190,8 +190,16 @@ enum QuantizerKind {
     Zoom,
 }
 
+/// The longest sampling period a world may ask for, s.
+const MAX_TAU_SECS: f64 = 1e4;
+/// The most RK4 substeps per sampling period a world may ask for.
+const MAX_SUBSTEPS: usize = 1_000_000;
+
 #[derive(Debug, Deserialize, Clone)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a quantizer table such as { kind = \"logarithmic\", eta = 0.2, a = 0.4 }, { kind = \"uniform\", eta = 0.2 } or { kind = \"zoom\", lambda_delta = 0.3, m_max = 1 }"
+)]
 struct RawQuantizer {
     kind: QuantizerKind,
     eta: Option<f64>,
@@ -364,7 +372,7 @@ impl Ctx<'_> {
             Error::InvalidParameter { what, message } => self.err(&format!("{key}.{what}"), message),
             Error::TooLarge { what, count, limit } => self.err(
                 key,
-                format!("{what}: {count} exceeds the limit {limit} of the u32 id type; coarsen the quantizer or shrink the set"),
+                format!("{what}: {count} exceeds the limit {limit}; coarsen the quantizer or shrink the set"),
             ),
             other => other,
         }
@@ -429,11 +437,20 @@ impl World {
         let partition = Partition::new(state_axes).map_err(|e| ctx.wrap("state", e))?;
         let (_, _, input_axes) = set_axes(&ctx, "input", &raw.input, dynamics.input_dim())?;
         let inputs = InputSet::product(&input_axes).map_err(|e| ctx.wrap("input", e))?;
+        crate::abstraction::check_pairs(partition.n_cells(), inputs.n_inputs())
+            .map_err(|e| ctx.wrap("state", e))?;
 
         let a = &raw.abstraction;
         let tau_secs = ctx.positive("abstraction.tau_secs", a.tau_secs)?;
-        if a.nominal_substeps == 0 {
-            return Err(ctx.err("abstraction.nominal_substeps", "must be at least 1"));
+        if tau_secs > MAX_TAU_SECS {
+            return Err(ctx
+                .err("abstraction.tau_secs", format!("must be at most {MAX_TAU_SECS} s, got {tau_secs:e}")));
+        }
+        if a.nominal_substeps == 0 || a.nominal_substeps > MAX_SUBSTEPS {
+            return Err(ctx.err(
+                "abstraction.nominal_substeps",
+                format!("must lie in 1..={MAX_SUBSTEPS}, got {}", a.nominal_substeps),
+            ));
         }
         let lipschitz = |purpose: &str| -> Result<f64> {
             let l = a.lipschitz.ok_or_else(|| {
@@ -507,13 +524,21 @@ impl World {
         let defaults = CheckParams::default();
         let c = &raw.check;
         let grid_per_axis = c.grid_per_axis.unwrap_or(defaults.grid_per_axis);
-        if grid_per_axis < 2 {
+        if !(2..=64).contains(&grid_per_axis) {
             return Err(ctx.err(
                 "check.grid_per_axis",
-                format!("must be at least 2 (so that corners are sampled), got {grid_per_axis}"),
+                format!("must lie in 2..=64 (at least 2, so that corners are sampled), got {grid_per_axis}"),
             ));
         }
+        if c.samples.is_some_and(|n| n > 1_000_000) {
+            return Err(ctx.err("check.samples", "must be at most 1000000 random points per cell"));
+        }
         let substeps = c.substeps.unwrap_or((10 * abstraction.nominal_substeps).max(defaults.substeps));
+        if substeps > 10 * MAX_SUBSTEPS {
+            return Err(
+                ctx.err("check.substeps", format!("must be at most {}, got {substeps}", 10 * MAX_SUBSTEPS))
+            );
+        }
         if substeps <= abstraction.nominal_substeps {
             return Err(ctx.err(
                 "check.substeps",
@@ -539,7 +564,11 @@ impl World {
         if dt_secs > tau_secs {
             return Err(ctx.err(
                 "simulation.dt_secs",
-                format!("must not exceed abstraction.tau_secs = {tau_secs}, got {dt_secs}"),
+                format!(
+                    "must not exceed abstraction.tau_secs = {}, got {}",
+                    number(tau_secs),
+                    number(dt_secs)
+                ),
             ));
         }
         let simulation = SimulationConfig { horizon_secs: sim.horizon_secs, dt_secs };
@@ -936,6 +965,7 @@ fn world_spec(ctx: &Ctx<'_>, rs: &RawSpec, state_set: &BoxN, partition: &Partiti
     let rounded = spec.round(partition).map_err(|e| match e {
         Error::InvalidParameter { what, message } => {
             let key = match rs.kind {
+                _ if what == "safe" => "spec.safe".to_string(),
                 RawSpecKind::Reach => "spec.target".to_string(),
                 RawSpecKind::Paper => {
                     format!("spec.pattern, waypoint {}", what.trim_start_matches("targets"))
@@ -947,4 +977,9 @@ fn world_spec(ctx: &Ctx<'_>, rs: &RawSpec, state_set: &BoxN, partition: &Partiti
         other => other,
     })?;
     Ok(WorldSpec { spec, rounded, initial_state: rs.initial_state.clone(), synthesis })
+}
+
+/// A number for messages: plain in the usual range, in scientific notation outside it.
+fn number(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e6).contains(&x.abs()) { format!("{x}") } else { format!("{x:e}") }
 }

@@ -224,6 +224,44 @@ fn bad_worlds_get_clear_errors() {
         ),
         ("wrong dimension", variant(base, "lo = [-1.0, -1.0]", "lo = [-1.0]"), "state.lo"),
         ("not toml", "this is [not toml".to_string(), "TOML"),
+        (
+            "log axis too large",
+            variant(base, "eta = 0.2, a = 0.4", "eta = 1e-9, a = 1e-6"),
+            "cells on one axis",
+        ),
+        (
+            "zoom axis too large",
+            variant(
+                base,
+                "quantizer = { kind = \"logarithmic\", eta = 0.2, a = 0.4 }",
+                "quantizer = { kind = \"zoom\", lambda_delta = 1e-9, m_max = 4000000000 }",
+            ),
+            "cells on one axis",
+        ),
+        (
+            "too many pairs",
+            variant(
+                base,
+                "quantizer = { kind = \"logarithmic\", eta = 0.2, a = 0.4 }",
+                "quantizer = { kind = \"uniform\", eta = 0.0006 }",
+            ),
+            "pairs",
+        ),
+        ("tau too large", variant(base, "tau_secs = 0.2", "tau_secs = 1e300"), "abstraction.tau_secs"),
+        (
+            "too many substeps",
+            variant(base, "tau_secs = 0.2", "tau_secs = 0.2\nnominal_substeps = 100000000000"),
+            "abstraction.nominal_substeps",
+        ),
+        (
+            "quantizer not a table",
+            variant(
+                base,
+                "quantizer = { kind = \"logarithmic\", eta = 0.2, a = 0.4 }",
+                "quantizer = \"log\"",
+            ),
+            "kind = \"logarithmic\"",
+        ),
     ];
     for (what, text, key) in cases {
         let path = write_world("bad.toml", &text);
@@ -365,12 +403,73 @@ fn bad_specifications_get_clear_errors() {
         ("unknown spec kind", variant(base, "kind = \"paper\"", "kind = \"reachh\""), "sequence"),
         ("unknown synthesis", variant(base, "synthesis = \"sound\"", "synthesis = \"greedy\""), "plan"),
         ("unknown motion", variant(base, "phi = 0.48", "phi = 0.48\npattern = [\"S3\"]"), "spec.pattern"),
+        (
+            "safe set outside X",
+            variant(base, "phi = 0.48", "phi = 0.48\nsafe = { lo = [5.0, 5.0], hi = [6.0, 6.0] }"),
+            "spec.safe",
+        ),
+        ("a rod Rapier cannot represent", variant(base, "m = 1.96", "m = 1e-200"), "system.m"),
     ];
     for (what, text, key) in cases {
         let path = write_world("badspec.toml", &text);
-        let out = symbench(&["run", arg(&path), "--plant", "ode"]);
+        let out = symbench(&["run", arg(&path), "--plant", "rapier"]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{what}: {err}");
         assert!(err.contains("badspec.toml") && err.contains(key), "{what}: {err}");
     }
+}
+
+/// A repeating sequence is a game that must be won again and again: each new visit takes at least
+/// one step (THEORY.md 2.4), and the closed loop keeps cycling until the horizon.
+#[test]
+fn repeating_sequence_cycles_in_closed_loop() {
+    let text = variant(
+        "arm-uniform-fine.toml",
+        "kind = \"paper\"\ninitial_state = [-0.48, 0.0]\nphi = 0.48",
+        "kind = \"sequence\"\ninitial_state = [-0.48, 0.0]\nrepeat = true\ntargets = [{ lo = [-0.1, -0.1], hi = [0.1, 0.1] }]",
+    );
+    let path = write_world("repeat.toml", &text);
+    let out = symbench(&["run", arg(&path), "--plant", "ode", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["simulation"]["outcome"], "met");
+    assert!(j["simulation"]["cycles"].as_u64().unwrap_or(0) > 10, "{j}");
+    assert_eq!(j["simulation"]["steps"], 300);
+}
+
+/// Nothing calls a controller a guarantee where it is not one.
+#[test]
+fn guarantees_are_never_overstated() {
+    let expectations = [
+        ("arm-log-fine.toml", "ode", "holds"),
+        ("arm-log-fine.toml", "rapier", "none"),
+        ("arm-log-fine-rapier.toml", "rapier", "conditional"),
+        ("arm-log-fine-delayed.toml", "ode", "none"),
+        ("paper-delay-free-plan.toml", "ode", "none"),
+    ];
+    for (name, plant, expected) in expectations {
+        let j = json_of(&symbench(&["run", arg(&world(name)), "--plant", plant, "--json"]));
+        assert_eq!(j["simulation"]["guarantee_on_plant"], expected, "{name} on {plant}");
+    }
+    // A sound game on the UNSOUND literal abstraction is not exported as guaranteed.
+    let text = std::fs::read_to_string(world("paper-delay-free-literal.toml")).expect("world")
+        + "\n[spec]\nkind = \"reach\"\ninitial_state = [-0.48, 0.0]\ntarget = { lo = [-0.4, -0.4], hi = [0.4, 0.4] }\n";
+    let path = write_world("literal-spec.toml", &text);
+    let file = temp_dir("literal-export").join("c.json");
+    let out = symbench(&["synth", arg(&path), "--json", "--export", arg(&file)]);
+    assert_eq!(json_of(&out)["synthesis"]["guaranteed"], false);
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).expect("export")).expect("json");
+    assert_eq!(c["guaranteed"], false);
+}
+
+#[test]
+fn a_folder_is_not_an_output_file() {
+    let dir = temp_dir("folder");
+    let out = symbench(&["run", "--plant", "ode", "--record", arg(&dir)]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is a folder"));
+    let out = symbench(&["abstract", arg(&world("paper-delay-free.toml")), "--export", arg(&dir)]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(std::fs::read_dir(&dir).expect("dir").count(), 0, "nothing left in the folder");
 }

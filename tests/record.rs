@@ -207,6 +207,7 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
         trace: &trace,
         arm_length_m: 1.0,
         max_cells_drawn: 10,
+        guarantee_on_plant: "none: a plan",
     };
     let stats = record(&path, &input).expect("records");
     assert_eq!(stats.cells_drawn, 0);
