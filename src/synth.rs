@@ -57,6 +57,19 @@ pub fn safe_inputs(abstraction: &Abstraction, winning: &[bool], cell: CellId) ->
         .collect()
 }
 
+/// Value 0 on the targets outside `avoid`, and the worklist holding them.
+fn seed(target: &[bool], avoid: &[bool]) -> (Vec<Option<u32>>, VecDeque<CellId>) {
+    let mut value = vec![None; target.len()];
+    let mut queue = VecDeque::new();
+    for (c, (t, a)) in target.iter().zip(avoid).enumerate() {
+        if *t && !*a {
+            value[c] = Some(0);
+            queue.push_back(CellId(c as u32));
+        }
+    }
+    (value, queue)
+}
+
 /// The minimal fixed point of `G(Y) = T ∪ pre(Y)` outside `avoid`, with the worst-case number of
 /// steps to reach T (SCOTS manual, Algorithm 2; Gallo et al.'s hypergraph shortest paths): `None`
 /// where no controller exists. A pair fires only when all its successors have a value, so a pair
@@ -64,7 +77,7 @@ pub fn safe_inputs(abstraction: &Abstraction, winning: &[bool], cell: CellId) ->
 pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Vec<Option<u32>> {
     let n_cells = abstraction.n_cells();
     let n_inputs = abstraction.n_inputs();
-    let mut value: Vec<Option<u32>> = vec![None; n_cells];
+    let (mut value, mut queue) = seed(target, avoid);
     let mut remaining: Vec<u32> = Vec::with_capacity(n_cells * n_inputs);
     for c in 0..n_cells as u32 {
         for u in 0..n_inputs as u32 {
@@ -72,13 +85,6 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Vec<
         }
     }
     let mut worst = vec![0u32; n_cells * n_inputs];
-    let mut queue = VecDeque::new();
-    for c in 0..n_cells {
-        if target[c] && !avoid[c] {
-            value[c] = Some(0);
-            queue.push_back(CellId(c as u32));
-        }
-    }
     // FIFO order pops values in non-decreasing order, so the first pair to fire sets the minimum.
     while let Some(succ) = queue.pop_front() {
         let v = value[succ.index()].unwrap_or(0);
@@ -103,15 +109,7 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Vec<
 /// graph (some input, some successor). This is the paper's kind of strategy (THEORY.md 7.13): a
 /// plan on a nondeterministic abstraction, NOT a guarantee.
 pub fn plan_distance(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Vec<Option<u32>> {
-    let n_cells = abstraction.n_cells();
-    let mut value: Vec<Option<u32>> = vec![None; n_cells];
-    let mut queue = VecDeque::new();
-    for c in 0..n_cells {
-        if target[c] && !avoid[c] {
-            value[c] = Some(0);
-            queue.push_back(CellId(c as u32));
-        }
-    }
+    let (mut value, mut queue) = seed(target, avoid);
     while let Some(succ) = queue.pop_front() {
         let v = value[succ.index()].unwrap_or(0);
         for (cell, _) in abstraction.pre(succ) {
