@@ -35,6 +35,8 @@ pub const MAX_CELLS_DRAWN: usize = 100_000;
 pub const MAX_CELLS_LABELLED: usize = 100;
 /// Up to this many transitions, the whole transition graph is drawn as a static layer.
 pub const MAX_TRANSITIONS_DRAWN: usize = 5_000;
+/// Points per sampling period of the drawn concrete path.
+const PATH_POINTS_PER_PERIOD: usize = 10;
 /// The growing trajectory is re-sent at most this many times per recording.
 pub const MAX_TRAJECTORY_UPDATES: usize = 1_000;
 /// The entity under which the state plane is drawn (x2 mirrored to point up).
@@ -454,6 +456,12 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
     let mut rk4 = Rk4::new(partition.dim());
     let mut path_points: Vec<[f32; 2]> = Vec::new();
     let trajectory_stride = trace.steps.len().div_ceil(MAX_TRAJECTORY_UPDATES).max(1);
+    // The concrete path at physics resolution, thinned to about PATH_POINTS_PER_PERIOD points per
+    // sampling period, so the line shows how the state moves between sampling instants.
+    let per_period = (trace.samples.len() / trace.steps.len().max(1)).max(1);
+    let thin_every = (per_period / PATH_POINTS_PER_PERIOD).max(1);
+    let mut fine_path: Vec<[f32; 2]> = Vec::new();
+    let mut fine_cursor = 0usize;
     let mut last_mode = None;
     let max_value: Vec<u32> =
         controller.stages.iter().map(|s| s.value.iter().flatten().copied().max().unwrap_or(0)).collect();
@@ -474,13 +482,24 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
             last_mode = Some(step.mode);
         }
         path_points.push(p2(&step.x));
+        while fine_cursor < trace.samples.len() && trace.samples[fine_cursor].t_secs <= step.t_secs + 1e-9 {
+            if fine_cursor % thin_every == thin_every - 1 {
+                fine_path.push(p2(&trace.samples[fine_cursor].x));
+            }
+            fine_cursor += 1;
+        }
+        if fine_path.is_empty() {
+            fine_path.push(p2(&step.x));
+        }
         // The growing line is re-sent whole, so long runs send it at most MAX_TRAJECTORY_UPDATES
         // times (and always at the last instant) to keep the recording linear in the run.
         let last = step.k + 1 == trace.steps.len();
         if step.k % trajectory_stride == 0 || last {
+            let mut line = fine_path.clone();
+            line.push(p2(&step.x));
             rec.log(
                 "state_space/plane/trajectory",
-                &LineStrips2D::new([path_points.clone()])
+                &LineStrips2D::new([line])
                     .with_colors([Color::WHITE])
                     .with_radii([0.004])
                     .with_draw_order(20.0),
