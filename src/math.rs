@@ -55,6 +55,11 @@ impl BoxN {
         lo.iter().zip(&hi).all(|(l, h)| l <= h).then(|| BoxN::new(lo, hi))
     }
 
+    /// The volume `prod_i (hi_i - lo_i)`.
+    pub fn volume(&self) -> f64 {
+        self.lo.iter().zip(&self.hi).map(|(l, h)| h - l).product()
+    }
+
     /// The centre point.
     pub fn centre(&self) -> Vec<f64> {
         self.lo.iter().zip(&self.hi).map(|(l, h)| 0.5 * (l + h)).collect()
