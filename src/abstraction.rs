@@ -295,6 +295,12 @@ impl<'a> Overapproximation<'a> {
             if theta1.len() != n {
                 return Err(Error::invalid("growth_bound", "paper: one theta1 per state axis"));
             }
+            if !partition.refined().is_empty() {
+                return Err(Error::invalid(
+                    "growth_bound",
+                    "paper: eq. (10) has no rule for zoom sub-cells (the paper gives none for its refined model, THEORY.md 10.11); use metzler or scalar",
+                ));
+            }
             if params.nominal_start != NominalStart::Q {
                 return Err(Error::invalid(
                     "nominal_start",
@@ -696,8 +702,9 @@ impl Abstraction {
 }
 
 /// Writes the abstraction as JSON (`"format": "symbench-abstraction", "version": 1`): the cells with
-/// bounds and `q`, the inputs, and one `[cell, input, [succ, ...]]` row per admissible pair, so
-/// that the relation can be verified independently.
+/// bounds, `q` and, for zoom cells, `zoom_parent` (the grid cell they refine); the inputs; and one
+/// `[cell, input, [succ, ...]]` row per admissible pair, so that the relation can be verified
+/// independently.
 pub fn export_json(
     out: &mut dyn Write,
     over: &Overapproximation<'_>,
@@ -732,9 +739,13 @@ pub fn export_json(
     for id in partition.cell_ids() {
         let cell = partition.cell(id);
         let sep = if id.index() + 1 < partition.n_cells() { "," } else { "" };
+        let zoom = match cell.zoom_parent {
+            Some(g) => format!(", \"zoom_parent\": {}", g.0),
+            None => String::new(),
+        };
         writeln!(
             out,
-            "    {{\"id\": {}, \"lo\": {}, \"hi\": {}, \"q\": {}}}{sep}",
+            "    {{\"id\": {}, \"lo\": {}, \"hi\": {}, \"q\": {}{zoom}}}{sep}",
             id.0,
             json(&cell.lo),
             json(&cell.hi),

@@ -12,7 +12,7 @@ use serde_json::json;
 use symbench::abstraction::{Abstraction, Overapproximation, export_json};
 use symbench::check::{CheckReport, check};
 use symbench::controller::{Controller, SynthesisKind};
-use symbench::grid::CellId;
+use symbench::grid::{CellId, Partition};
 use symbench::mismatch::{MismatchParams, MismatchReport, MismatchSetup, plant_check};
 use symbench::plant::{Delays, PlantKind};
 use symbench::record::RecordingInput;
@@ -181,6 +181,8 @@ fn abstraction_json(world: &World, abstraction: &Abstraction) -> serde_json::Val
     json!({
         "world": world.name,
         "cells": s.cells,
+        "grid_cells": world.partition.n_grid_cells(),
+        "zoom": zoom_json(&world.partition),
         "inputs": s.inputs,
         "transitions": s.transitions,
         "admissible_pairs": s.admissible_pairs,
@@ -194,6 +196,38 @@ fn abstraction_json(world: &World, abstraction: &Abstraction) -> serde_json::Val
         "nominal_start": p.nominal_start,
         "sound": p.is_sound(),
     })
+}
+
+/// The zoom-refined grid cells: parent, Lambda delta, M and the number of sub-cells.
+fn zoom_json(partition: &Partition) -> serde_json::Value {
+    partition
+        .refined()
+        .iter()
+        .map(|r| {
+            json!({
+                "grid_cell": r.parent.0,
+                "lambda_delta": r.lambda_delta,
+                "m_max": r.m_max,
+                "cells": r.n_cells(),
+            })
+        })
+        .collect()
+}
+
+/// "33 (24 grid cells + 9 zoom cells in 1 refined grid cell)", or just the count without zoom.
+fn cells_line(partition: &Partition) -> String {
+    let refined = partition.refined();
+    if refined.is_empty() {
+        return partition.n_cells().to_string();
+    }
+    let zoom: usize = refined.iter().map(|r| r.n_cells()).sum();
+    format!(
+        "{} ({} grid cells + {zoom} zoom cells in {} refined grid cell{})",
+        partition.n_cells(),
+        partition.n_grid_cells() - refined.len(),
+        refined.len(),
+        if refined.len() == 1 { "" } else { "s" }
+    )
 }
 
 fn soundness_label(world: &World) -> &'static str {
@@ -224,7 +258,7 @@ fn cmd_abstract(path: &Path, as_json: bool, export: Option<&Path>) -> Result<Exi
     } else {
         let s = abstraction.stats();
         println!("world        {} ({})", world.name, soundness_label(&world));
-        println!("cells        {}", s.cells);
+        println!("cells        {}", cells_line(&world.partition));
         println!("inputs       {}", s.inputs);
         println!("transitions  {} ({} bytes stored)", s.transitions, s.store_bytes);
         println!(

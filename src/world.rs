@@ -11,7 +11,7 @@ use crate::arm::{ArmPhysics, Rod, arm_plant};
 use crate::check::CheckParams;
 use crate::controller::SynthesisKind;
 use crate::error::{Error, Result};
-use crate::grid::Partition;
+use crate::grid::{Partition, ZoomRefinement};
 use crate::math::BoxN;
 use crate::model::{Arm, Dynamics};
 use crate::plant::{Delays, InitialHistory, Plant, PlantKind, divergence_box};
@@ -226,6 +226,29 @@ struct RawSet {
     cell_set: RawCellSet,
     quantizer: Option<RawQuantizer>,
     axes: Option<Vec<RawQuantizer>>,
+    /// Zoom refinements of grid cells (`[[state.refine]]`, eq. (13)); state set only.
+    #[serde(default)]
+    refine: Vec<RawRefine>,
+}
+
+/// One `[[state.refine]]` table: refine by the zoom quantizer the grid cell containing `cell_at`,
+/// or every grid cell overlapping `region` (optionally only those wider than `min_width`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRefine {
+    cell_at: Option<Vec<f64>>,
+    region: Option<RawRegion>,
+    min_width: Option<f64>,
+    lambda_delta: f64,
+    m_max: Option<u32>,
+}
+
+/// A plain box `{ lo, hi }`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRegion {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, Default)]
@@ -434,7 +457,11 @@ impl World {
         let n = dynamics.state_dim();
 
         let (state_set, state_quantizers, state_axes) = set_axes(&ctx, "state", &raw.state, n)?;
-        let partition = Partition::new(state_axes).map_err(|e| ctx.wrap("state", e))?;
+        let grid = Partition::new(state_axes).map_err(|e| ctx.wrap("state", e))?;
+        let partition = refine(&ctx, &raw.state.refine, grid)?;
+        if !raw.input.refine.is_empty() {
+            return Err(ctx.err("input.refine", "only the state set can be refined by zoom quantizers"));
+        }
         let (_, _, input_axes) = set_axes(&ctx, "input", &raw.input, dynamics.input_dim())?;
         let inputs = InputSet::product(&input_axes).map_err(|e| ctx.wrap("input", e))?;
         crate::abstraction::check_pairs(partition.n_cells(), inputs.n_inputs())
@@ -465,6 +492,12 @@ impl World {
         let growth_bound = match a.growth_bound {
             RawGrowthBound::Metzler => GrowthBound::Metzler,
             RawGrowthBound::Scalar => GrowthBound::Scalar { lipschitz: lipschitz("scalar")? },
+            RawGrowthBound::Paper if !partition.refined().is_empty() => {
+                return Err(ctx.err(
+                    "abstraction.growth_bound",
+                    "\"paper\" (eq. (10)) has no rule for zoom sub-cells (the paper gives none for its refined model, THEORY.md 10.11); use \"metzler\" or \"scalar\", or remove [[state.refine]]",
+                ));
+            }
             RawGrowthBound::Paper => {
                 let theta1 = state_quantizers
                     .iter()
@@ -729,6 +762,104 @@ fn set_axes(ctx: &Ctx<'_>, key: &str, raw: &RawSet, dim: usize) -> Result<SetAxe
         axes.push(axis);
     }
     Ok((crate::math::BoxN::new(raw.lo.clone(), raw.hi.clone()), quantizers, axes))
+}
+
+/// Applies the `[[state.refine]]` tables to the grid; errors name `state.refine[i].<key>`.
+fn refine(ctx: &Ctx<'_>, raw: &[RawRefine], grid: Partition) -> Result<Partition> {
+    if raw.is_empty() {
+        return Ok(grid);
+    }
+    let domain = grid.domain();
+    let mut requests = Vec::new();
+    // The table that selected each grid cell, to report a cell selected twice.
+    let mut selected_by = std::collections::BTreeMap::new();
+    for (i, r) in raw.iter().enumerate() {
+        let key = format!("state.refine[{i}]");
+        let parents = match (&r.cell_at, &r.region) {
+            (Some(point), None) => {
+                if r.min_width.is_some() {
+                    return Err(ctx.err(
+                        &format!("{key}.min_width"),
+                        "only with `region` (it filters the grid cells a region selects)",
+                    ));
+                }
+                let parent = grid.grid_cell_of(point).ok_or_else(|| {
+                    ctx.err(
+                        &format!("{key}.cell_at"),
+                        format!(
+                            "must be a point of the partition's domain [{:?}, {:?}] ({} components), got {point:?}",
+                            domain.lo,
+                            domain.hi,
+                            grid.dim()
+                        ),
+                    )
+                })?;
+                vec![parent]
+            }
+            (None, Some(region)) => {
+                let n = grid.dim();
+                let ok = region.lo.len() == n
+                    && region.hi.len() == n
+                    && region.lo.iter().zip(&region.hi).all(|(l, h)| l.is_finite() && h.is_finite() && l < h);
+                if !ok {
+                    return Err(ctx.err(
+                        &format!("{key}.region"),
+                        format!("needs `lo` and `hi` with {n} finite components each and lo < hi, got {:?} and {:?}", region.lo, region.hi),
+                    ));
+                }
+                let min_width = r.min_width.unwrap_or(0.0);
+                if !(min_width >= 0.0 && min_width.is_finite()) {
+                    return Err(ctx.err(
+                        &format!("{key}.min_width"),
+                        format!("must be non-negative and finite, got {min_width}"),
+                    ));
+                }
+                let b = BoxN::new(region.lo.clone(), region.hi.clone());
+                let parents: Vec<_> = grid
+                    .grid_cells_overlapping(&b)
+                    .into_iter()
+                    .filter(|g| {
+                        let c = grid.grid_cell_bounds(*g);
+                        c.lo.iter().zip(&c.hi).any(|(l, h)| h - l > min_width)
+                    })
+                    .collect();
+                if parents.is_empty() {
+                    return Err(ctx.err(
+                        &format!("{key}.region"),
+                        format!(
+                            "selects no grid cell: none overlaps [{:?}, {:?}] with a side longer than min_width = {min_width}",
+                            region.lo, region.hi
+                        ),
+                    ));
+                }
+                parents
+            }
+            _ => {
+                return Err(ctx.err(
+                    &key,
+                    "give exactly one of `cell_at` (a point: its grid cell) or `region` (a box { lo, hi }: every grid cell overlapping it)",
+                ));
+            }
+        };
+        for parent in parents {
+            if let Some(first) = selected_by.insert(parent, i) {
+                return Err(ctx.err(
+                    &key,
+                    format!(
+                        "grid cell {} is already refined by state.refine[{first}]; a grid cell is refined once",
+                        parent.0
+                    ),
+                ));
+            }
+            let request = ZoomRefinement { parent, lambda_delta: r.lambda_delta, m_max: r.m_max };
+            grid.check_refinement(&request).map_err(|e| ctx.wrap(&key, e))?;
+            requests.push(request);
+        }
+    }
+    grid.refine(&requests).map_err(|e| match e {
+        Error::InvalidParameter { message, .. } => ctx.err("state.refine", message),
+        other => ctx.wrap("state.refine", other),
+    })
 }
 
 fn quantizer(ctx: &Ctx<'_>, key: &str, raw: &RawQuantizer) -> Result<Quantizer> {

@@ -54,6 +54,7 @@ fn fine_worlds_golden_counts() {
     for (name, cells, transitions) in [
         ("arm-log-fine.toml", 3721, GOLDEN_LOG_FINE_TRANSITIONS),
         ("arm-uniform-fine.toml", 1681, GOLDEN_UNIFORM_FINE_TRANSITIONS),
+        ("arm-log-zoom.toml", 1505, GOLDEN_LOG_ZOOM_TRANSITIONS),
     ] {
         let out = symbench(&["abstract", arg(&world(name)), "--json"]);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -63,14 +64,187 @@ fn fine_worlds_golden_counts() {
     }
 }
 
+/// The paper's refined model T_{0.2,0.2,0.3} (Section 6, Figure 5; THEORY.md 7.9): state 13 split
+/// by the zoom quantizer with Lambda delta = 0.3 into 9 cells, 24 + 9 = 33 states. The paper gives
+/// no transition counts for it; these are ours, pinned. Regenerate with
+/// `cargo run --release -- abstract worlds/paper-zoom.toml --json`.
+#[test]
+fn zoom_world_has_the_papers_33_states() {
+    let dir = temp_dir("zoom-export");
+    let export = dir.join("paper-zoom.json");
+    let out = symbench(&["abstract", arg(&world("paper-zoom.toml")), "--json", "--export", arg(&export)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["cells"], 33);
+    assert_eq!(j["grid_cells"], 25);
+    assert_eq!(
+        j["zoom"],
+        serde_json::json!([{"grid_cell": 12, "lambda_delta": 0.3, "m_max": 1, "cells": 9}])
+    );
+    assert_eq!(j["admissible_pairs"], 571);
+    assert_eq!(j["transitions"], 3203);
+    assert_eq!(j["self_loops"], 379);
+    assert_eq!(j["sound"], true);
+    // The export marks exactly the nine zoom cells, ids 12..=20, with their parent.
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&export).expect("export written")).expect("JSON");
+    let zoom: Vec<u64> = e["cells"]
+        .as_array()
+        .expect("cells")
+        .iter()
+        .filter(|c| c["zoom_parent"] == 12)
+        .map(|c| c["id"].as_u64().unwrap_or(u64::MAX))
+        .collect();
+    assert_eq!(zoom, (12..=20).collect::<Vec<u64>>());
+    assert_eq!(e["cells"][16]["q"], serde_json::json!([0.0, 0.0]));
+    assert_eq!(e["cells"][12]["lo"], serde_json::json!([-0.4, -0.4]));
+    assert_eq!(e["cells"][12]["hi"], serde_json::json!([-0.15, -0.15]));
+    let human =
+        String::from_utf8_lossy(&symbench(&["abstract", arg(&world("paper-zoom.toml"))]).stdout).to_string();
+    assert!(human.contains("33 (24 grid cells + 9 zoom cells in 1 refined grid cell)"), "{human}");
+}
+
+/// On the refined model the sound games still have no controller from (-0.3, 0); the paper's way,
+/// an existential plan, completes the alternation S1, S2 in closed loop, and says it is a plan.
+#[test]
+fn zoom_world_sound_and_plan() {
+    let out = symbench(&["synth", arg(&world("paper-zoom.toml")), "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(json_of(&out)["initial_winning"], false);
+    let out = symbench(&["run", arg(&world("paper-zoom-plan.toml")), "--plant", "ode", "--json"]);
+    let j = json_of(&out);
+    assert_eq!(j["synthesis"]["kind"], "plan");
+    assert_eq!(j["synthesis"]["guaranteed"], false);
+    assert_eq!(j["simulation"]["spec_met"], true, "{j}");
+    assert_eq!(j["simulation"]["steps"], 36, "{j}");
+    assert_eq!(out.status.code(), Some(0));
+}
+
+/// Zoom refinements with bad values name `state.refine[i].<key>` and what is allowed.
+#[test]
+fn bad_refinements_get_clear_errors() {
+    let base = "paper-zoom.toml";
+    let refine = "cell_at = [0.0, 0.0]\nlambda_delta = 0.3\nm_max = 1\n";
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "M saturates inside the parent",
+            variant(base, refine, "cell_at = [0.0, 0.0]\nlambda_delta = 0.1\nm_max = 1\n"),
+            "state.refine[0].m_max",
+        ),
+        (
+            "cell outside",
+            variant(base, "cell_at = [0.0, 0.0]", "cell_at = [0.95, 0.0]"),
+            "state.refine[0].cell_at",
+        ),
+        (
+            "wrong dimension",
+            variant(base, "cell_at = [0.0, 0.0]", "cell_at = [0.0]"),
+            "state.refine[0].cell_at",
+        ),
+        (
+            "zero step",
+            variant(base, "lambda_delta = 0.3\nm_max", "lambda_delta = 0.0\nm_max"),
+            "state.refine[0].lambda_delta",
+        ),
+        (
+            "misspelled key",
+            variant(base, "lambda_delta = 0.3\nm_max", "lambda_delt = 0.3\nm_max"),
+            "lambda_delt",
+        ),
+        (
+            "refined twice",
+            variant(
+                base,
+                refine,
+                &format!("{refine}\n[[state.refine]]\ncell_at = [0.1, 0.1]\nlambda_delta = 0.1\n"),
+            ),
+            "state.refine[1]",
+        ),
+        (
+            "paper radius on zoom cells",
+            variant(base, "growth_bound = \"metzler\"", "growth_bound = \"paper\"\nlipschitz = 6.0"),
+            "abstraction.growth_bound",
+        ),
+        (
+            "input refined",
+            variant(
+                base,
+                "quantizer = { kind = \"uniform\", eta = 0.2 }",
+                "quantizer = { kind = \"uniform\", eta = 0.2 }\n[[input.refine]]\ncell_at = [0.0]\nlambda_delta = 0.1",
+            ),
+            "input.refine",
+        ),
+        (
+            "both cell_at and region",
+            variant(
+                base,
+                "cell_at = [0.0, 0.0]",
+                "cell_at = [0.0, 0.0]\nregion = { lo = [-1.0, -1.0], hi = [1.0, 1.0] }",
+            ),
+            "exactly one of `cell_at`",
+        ),
+        (
+            "min_width without region",
+            variant(base, "cell_at = [0.0, 0.0]", "cell_at = [0.0, 0.0]\nmin_width = 0.1"),
+            "state.refine[0].min_width",
+        ),
+        (
+            "region selecting nothing",
+            variant(
+                base,
+                "cell_at = [0.0, 0.0]",
+                "region = { lo = [-1.0, -1.0], hi = [1.0, 1.0] }\nmin_width = 5.0",
+            ),
+            "selects no grid cell",
+        ),
+        (
+            "region of the wrong dimension",
+            variant(base, "cell_at = [0.0, 0.0]", "region = { lo = [-1.0], hi = [1.0] }"),
+            "state.refine[0].region",
+        ),
+        (
+            "region overlapping an earlier refinement",
+            variant(
+                base,
+                refine,
+                &format!(
+                    "{refine}\n[[state.refine]]\nregion = {{ lo = [-0.5, -0.5], hi = [0.5, 0.5] }}\nlambda_delta = 0.1\n"
+                ),
+            ),
+            "already refined by state.refine[0]",
+        ),
+        (
+            "too many zoom cells",
+            variant(base, "lambda_delta = 0.3\nm_max = 1", "lambda_delta = 1e-7"),
+            "state.refine[0].lambda_delta",
+        ),
+    ];
+    for (what, text, key) in cases {
+        let path = write_world("bad.toml", &text);
+        let out = symbench(&["abstract", arg(&path)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains("bad.toml"), "{what}: message does not name the file: {err}");
+        assert!(err.contains(key), "{what}: message does not name {key}: {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+    }
+}
+
 const GOLDEN_LOG_FINE_TRANSITIONS: u64 = 511_737;
 const GOLDEN_UNIFORM_FINE_TRANSITIONS: u64 = 172_887;
+/// 625 logarithmic grid cells, of which the 225 with a side longer than 0.12 are refined into
+/// 1105 zoom cells: 400 + 1105 = 1505 cells.
+const GOLDEN_LOG_ZOOM_TRANSITIONS: u64 = 175_685;
 
 #[test]
 fn checker_finds_no_violation_on_sound_worlds() {
-    for (name, samples) in
-        [("paper-delay-free.toml", "16"), ("arm-log-fine.toml", "1"), ("arm-uniform-fine.toml", "1")]
-    {
+    for (name, samples) in [
+        ("paper-delay-free.toml", "16"),
+        ("paper-zoom.toml", "16"),
+        ("arm-log-fine.toml", "1"),
+        ("arm-uniform-fine.toml", "1"),
+        ("arm-log-zoom.toml", "1"),
+    ] {
         let out = symbench(&["check", arg(&world(name)), "--samples", samples, "--json"]);
         let j = json_of(&out);
         assert_eq!(j["violations"], 0, "{name}: {j}");
@@ -315,7 +489,9 @@ fn built_in_world_equals_the_shipped_file() {
 /// `cargo run --release -- run WORLD --plant ode --json`.
 #[test]
 fn shipped_sound_worlds_meet_the_specification() {
-    for (name, steps, cells_visited) in [("arm-log-fine.toml", 49, 42), ("arm-uniform-fine.toml", 50, 40)] {
+    for (name, steps, cells_visited) in
+        [("arm-log-fine.toml", 49, 42), ("arm-uniform-fine.toml", 50, 40), ("arm-log-zoom.toml", 58, 32)]
+    {
         let out = symbench(&["run", arg(&world(name)), "--plant", "ode", "--json"]);
         assert_eq!(out.status.code(), Some(0), "{name}");
         let j = json_of(&out);

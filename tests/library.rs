@@ -5,9 +5,9 @@ mod common;
 
 use proptest::prelude::*;
 use symbench::abstraction::{Abstraction, InputId, Overapproximation};
-use symbench::check::related_cells;
+use symbench::check::{CheckParams, check, related_cells};
 use symbench::controller::Controller;
-use symbench::grid::CellId;
+use symbench::grid::{CellId, GridCell, ZoomRefinement};
 use symbench::math::{Rk4, SplitMix64};
 use symbench::plant::OdePlant;
 use symbench::sim::{self, EventKind, Loop, SimParams};
@@ -96,6 +96,34 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+    /// Zoom refinement keeps the abstraction sound (THEORY.md 10.11: each sub-cell uses the growth
+    /// bound with its own deviation): the sampling checker finds no violation on the paper's grid
+    /// with random grid cells refined by random Lambda delta.
+    #[test]
+    fn zoom_refined_abstractions_pass_the_checker(
+        parents in proptest::collection::btree_set(0u32..25, 1..5),
+        steps in proptest::collection::vec(0.05f64..0.6, 5),
+    ) {
+        let world = &*PAPER;
+        let requests: Vec<ZoomRefinement> = parents
+            .iter()
+            .zip(&steps)
+            .map(|(g, ld)| ZoomRefinement { parent: GridCell(*g), lambda_delta: *ld, m_max: None })
+            .collect();
+        let partition = world.partition.clone().refine(&requests).expect("refined");
+        let over = Overapproximation::new(&partition, world.system.dynamics(), &world.inputs, &world.abstraction)
+            .expect("valid");
+        let abstraction = Abstraction::build(&over).expect("builds");
+        let params = CheckParams { random_per_cell: 4, ..world.check.clone() };
+        let report = check(&over, &abstraction, &params).expect("checks");
+        prop_assert_eq!(report.violations, 0, "{:?}", report.counterexamples.first());
+        prop_assert!(report.pairs_checked > 0);
+    }
+}
+
+static PAPER: std::sync::LazyLock<World> = std::sync::LazyLock::new(|| load("paper-delay-free.toml"));
 static FINE: std::sync::LazyLock<World> = std::sync::LazyLock::new(|| load("arm-log-fine.toml"));
 static FINE_ABSTRACTION: std::sync::LazyLock<Abstraction> =
     std::sync::LazyLock::new(|| build_with_threads(&FINE, 2));
