@@ -177,6 +177,12 @@ fn value_colour(v: u32, max: u32, alpha: u8) -> Color {
     Color::from_unmultiplied_rgba(r as u8, g as u8, b as u8, alpha)
 }
 
+/// The colour of refined grid cells' outlines and of zoom cells' q (the zoom cells themselves are
+/// drawn darker).
+fn zoom_colour() -> Color {
+    Color::from_rgb(150, 230, 70)
+}
+
 const WAYPOINT_COLOURS: [(u8, u8, u8); 6] =
     [(255, 99, 71), (65, 105, 225), (255, 215, 0), (186, 85, 211), (0, 206, 209), (255, 140, 0)];
 
@@ -264,7 +270,7 @@ fn legend(input: &RecordingInput<'_>, notes: &[String]) -> String {
     };
     let mut md = format!(
         "# {} on the {} plant\n\nController: {kind}. Guarantee on this plant: {}. Outcome: **{}**.\n\n\
-         * grey outlines: the cells (hover for id and q); dots: the quantized measurements q, with the cell id (the paper's state k is id k - 1)\n\
+         * grey outlines: the cells (hover for id and q); dots: the quantized measurements q, with the cell id\n\
          * white outline: the state set X; cyan: the domain (union of cells)\n\
          * shading: the current mode's winning domain, green = few worst-case steps to the waypoint, blue = many\n\
          * coloured outlines: the waypoint targets (`state_space/waypoints`); red: cells winning in no mode\n\
@@ -275,6 +281,23 @@ fn legend(input: &RecordingInput<'_>, notes: &[String]) -> String {
         input.guarantee_on_plant,
         input.trace.outcome.name()
     );
+    let partition = input.over.partition();
+    if partition.refined().is_empty() {
+        md.push_str("* numbering: the paper's state k is cell id k - 1 (x1 slowest)\n");
+    } else {
+        let parents: Vec<String> = partition
+            .refined()
+            .iter()
+            .map(|r| {
+                format!("grid cell {} (Lambda delta = {}, {} cells)", r.parent.0, r.lambda_delta, r.n_cells())
+            })
+            .collect();
+        md.push_str(&format!(
+            "* dark green outlines, green dots: zoom cells (eq. (13)), q = k Lambda delta; bright green: the refined logarithmic cells, {}\n\
+             * numbering: grid cells x1 slowest (the paper's state k is grid cell k - 1); a refined grid cell's zoom cells take its place, so later ids shift\n",
+            parents.join(", ")
+        ));
+    }
     for note in notes {
         md.push_str(&format!("\n**Note:** {note}\n"));
     }
@@ -317,15 +340,6 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
     let mut cells_drawn = 0;
     if draw_cells {
         let cells: Vec<_> = partition.cell_ids().map(|id| partition.cell(id)).collect();
-        let (mins, sizes): (Vec<[f32; 2]>, Vec<[f32; 2]>) =
-            cells.iter().map(|c| box_min_size(&c.bounds())).unzip();
-        let labels: Vec<String> = cells
-            .iter()
-            .map(|c| {
-                let q: Vec<String> = c.q.iter().map(|v| format!("{v}")).collect();
-                format!("{}: q = ({})", c.id.0, q.join(", "))
-            })
-            .collect();
         let thin = (0.002
             * partition
                 .domain()
@@ -334,22 +348,73 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
                 .zip(&partition.domain().lo)
                 .map(|(h, l)| h - l)
                 .fold(0.0, f64::max)) as f32;
+        let label = |c: &crate::grid::Cell| {
+            let q: Vec<String> = c.q.iter().map(|v| format!("{v}")).collect();
+            match c.zoom_parent {
+                None => format!("{}: q = ({})", c.id.0, q.join(", ")),
+                Some(g) => format!("{}: q = ({}), zoom cell of grid cell {}", c.id.0, q.join(", "), g.0),
+            }
+        };
+        // The logarithmic (grid) cells that are not refined, grey.
+        let grid_cells: Vec<_> = cells.iter().filter(|c| c.zoom_parent.is_none()).collect();
+        let (mins, sizes): (Vec<[f32; 2]>, Vec<[f32; 2]>) =
+            grid_cells.iter().map(|c| box_min_size(&c.bounds())).unzip();
         rec.log_static(
             "state_space/plane/partition",
             &Boxes2D::from_mins_and_sizes(mins, sizes)
                 .with_colors([Color::from_rgb(110, 110, 130)])
-                .with_labels(labels)
+                .with_labels(grid_cells.iter().map(|c| label(c)))
                 .with_show_labels(false)
                 .with_radii([thin])
                 .with_draw_order(1.0),
         )
         .map_err(err)?;
+        // Zoom sub-cells (eq. (13)) in their own colour, and each refined parent's outline, thicker,
+        // so that a refined cell is never mistaken for a logarithmic one.
+        if !partition.refined().is_empty() {
+            let zoom_cells: Vec<_> = cells.iter().filter(|c| c.zoom_parent.is_some()).collect();
+            let (mins, sizes): (Vec<[f32; 2]>, Vec<[f32; 2]>) =
+                zoom_cells.iter().map(|c| box_min_size(&c.bounds())).unzip();
+            rec.log_static(
+                "state_space/plane/zoom/cells",
+                &Boxes2D::from_mins_and_sizes(mins, sizes)
+                    .with_colors([Color::from_rgb(80, 150, 55)])
+                    .with_labels(zoom_cells.iter().map(|c| label(c)))
+                    .with_show_labels(false)
+                    .with_radii([thin * 0.75])
+                    .with_draw_order(1.2),
+            )
+            .map_err(err)?;
+            let parents = partition.refined();
+            let (mins, sizes): (Vec<[f32; 2]>, Vec<[f32; 2]>) =
+                parents.iter().map(|r| box_min_size(&partition.grid_cell_bounds(r.parent))).unzip();
+            rec.log_static(
+                "state_space/plane/zoom/parents",
+                &Boxes2D::from_mins_and_sizes(mins, sizes)
+                    .with_colors([zoom_colour()])
+                    .with_labels(parents.iter().map(|r| {
+                        format!(
+                            "grid cell {}: zoom, Lambda delta = {}, M = {}, {} cells",
+                            r.parent.0,
+                            r.lambda_delta,
+                            r.m_max,
+                            r.n_cells()
+                        )
+                    }))
+                    .with_show_labels(false)
+                    .with_radii([thin * 1.5])
+                    .with_draw_order(1.3),
+            )
+            .map_err(err)?;
+        }
         // Small partitions show each cell's id at its q (not the centre for log cells); the boxes
         // carry "id: q = (...)" for hovering.
         rec.log_static(
             "state_space/plane/q",
             &Points2D::new(cells.iter().map(|c| p2(&c.q)))
-                .with_colors([Color::from_rgb(170, 170, 190)])
+                .with_colors(cells.iter().map(|c| {
+                    if c.zoom_parent.is_some() { zoom_colour() } else { Color::from_rgb(170, 170, 190) }
+                }))
                 .with_radii([thin * 1.5])
                 .with_labels(cells.iter().map(|c| c.id.0.to_string()))
                 .with_show_labels(n_cells <= MAX_CELLS_LABELLED)
@@ -379,16 +444,18 @@ fn write(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
                     .with_draw_order(3.0),
             )
             .map_err(err)?;
-            // One label per waypoint, at the centre of its target cells (a batch label on the
-            // boxes would sit beside one of them).
+            // One label per waypoint, centred in x1 over its target cells and three quarters up
+            // in x2, clear of the cell-id labels at q (a batch label on the boxes would sit
+            // beside one of them).
             let n_target = target.len().max(1) as f64;
-            let centre = target.iter().fold([0.0f64; 2], |acc, c| {
-                let m = c.centre();
-                [acc[0] + m[0] / n_target, acc[1] + m.get(1).copied().unwrap_or(0.0) / n_target]
-            });
+            let x1 = target.iter().map(|c| c.centre()[0]).sum::<f64>() / n_target;
+            let x2 = |v: &[f64]| v.get(1).copied().unwrap_or(0.0);
+            let bottom = target.iter().map(|c| x2(&c.lo)).fold(f64::INFINITY, f64::min);
+            let top = target.iter().map(|c| x2(&c.hi)).fold(f64::NEG_INFINITY, f64::max);
+            let x2 = if top >= bottom { bottom + 0.75 * (top - bottom) } else { 0.0 };
             rec.log_static(
                 format!("state_space/plane/waypoints/{slug}/label"),
-                &Points2D::new([[centre[0] as f32, centre[1] as f32]])
+                &Points2D::new([[x1 as f32, x2 as f32]])
                     .with_colors([region_colour])
                     .with_radii([thin])
                     .with_labels([stage.label.clone()])

@@ -17,7 +17,10 @@ struct Contents {
     on_step: BTreeSet<String>,
     /// Instances in the last row of each entity (its latest batch).
     last_batch: BTreeMap<String, usize>,
-    partition_boxes: usize,
+    /// Boxes per entity (all rows).
+    boxes: BTreeMap<String, usize>,
+    /// Labels per entity (all rows).
+    labels: BTreeMap<String, Vec<String>>,
     text_rows: Vec<String>,
     blueprint_entities: BTreeSet<String>,
     blueprint_activated: bool,
@@ -31,6 +34,8 @@ fn read(path: &Path) -> Contents {
     let half_sizes = rerun::Boxes2D::descriptor_half_sizes().component;
     let positions = rerun::Points2D::descriptor_positions().component;
     let text = rerun::TextLog::descriptor_text().component;
+    let box_labels = rerun::Boxes2D::descriptor_labels().component;
+    let document = rerun::TextDocument::descriptor_text().component;
     let mut c = Contents::default();
     for message in messages {
         match message {
@@ -50,17 +55,26 @@ fn read(path: &Path) -> Contents {
                         c.on_step.insert(entity.clone());
                     }
                 }
-                if entity == "/state_space/plane/partition" {
-                    c.partition_boxes += chunk
-                        .iter_component::<rerun::components::HalfSize2D>(half_sizes)
-                        .map(|b| b.len())
-                        .sum::<usize>();
+                let n_boxes = chunk
+                    .iter_component::<rerun::components::HalfSize2D>(half_sizes)
+                    .map(|b| b.len())
+                    .sum::<usize>();
+                if n_boxes > 0 {
+                    *c.boxes.entry(entity.clone()).or_default() += n_boxes;
+                }
+                for batch in chunk.iter_component::<rerun::components::Text>(box_labels) {
+                    c.labels
+                        .entry(entity.clone())
+                        .or_default()
+                        .extend(batch.iter().map(|t| t.as_str().to_owned()));
                 }
                 if let Some(last) = chunk.iter_component::<rerun::components::Position2D>(positions).last() {
                     c.last_batch.insert(entity.clone(), last.len());
                 }
-                for batch in chunk.iter_component::<rerun::components::Text>(text) {
-                    c.text_rows.extend(batch.iter().map(|t| t.as_str().to_owned()));
+                for descriptor in [text, document] {
+                    for batch in chunk.iter_component::<rerun::components::Text>(descriptor) {
+                        c.text_rows.extend(batch.iter().map(|t| t.as_str().to_owned()));
+                    }
                 }
             }
             LogMsg::BlueprintActivationCommand(cmd) => c.blueprint_activated |= cmd.make_active,
@@ -89,7 +103,7 @@ fn small_world_recording_has_every_layer() {
     let (j, path) = run_recorded(&world("paper-delay-free-plan.toml"), "ode", "plan");
     let c = read(&path);
     // One box per cell.
-    assert_eq!(c.partition_boxes, 25);
+    assert_eq!(c.boxes["/state_space/plane/partition"], 25);
     // One trajectory point per sampling instant: the samples entity's last batch holds them all,
     // and it has one row per instant.
     let instants = j["simulation"]["steps"].as_u64().expect("steps") as usize + 1;
@@ -123,12 +137,35 @@ fn small_world_recording_has_every_layer() {
     assert!(c.blueprint_entities.contains("/time_panel"));
 }
 
+/// Zoom cells are drawn in their own layer, each refined grid cell's outline in another, and the
+/// logarithmic layer holds only the grid cells that are not refined (issue 5: "zoom-refined cells
+/// distinguishable from their log parents").
+#[test]
+fn zoom_cells_are_drawn_apart_from_their_log_parent() {
+    let (_, path) = run_recorded(&world("paper-zoom-plan.toml"), "ode", "zoom");
+    let c = read(&path);
+    assert_eq!(c.boxes["/state_space/plane/partition"], 24);
+    assert_eq!(c.boxes["/state_space/plane/zoom/cells"], 9);
+    assert_eq!(c.boxes["/state_space/plane/zoom/parents"], 1);
+    let zoom_labels = &c.labels["/state_space/plane/zoom/cells"];
+    assert!(zoom_labels.iter().all(|l| l.contains("zoom cell of grid cell 12")), "{zoom_labels:?}");
+    assert!(zoom_labels.iter().any(|l| l == "16: q = (0, 0), zoom cell of grid cell 12"), "{zoom_labels:?}");
+    let parent = &c.labels["/state_space/plane/zoom/parents"];
+    assert_eq!(parent, &vec!["grid cell 12: zoom, Lambda delta = 0.3, M = 1, 9 cells".to_string()]);
+    assert!(!c.labels["/state_space/plane/partition"].iter().any(|l| l.starts_with("12: q = (0, 0)")));
+    // The legend explains the layer and the numbering.
+    assert!(c.text_rows.iter().any(|t| t.contains("zoom cells (eq. (13))")), "no legend line");
+    // Without refinement there is no zoom layer.
+    let (_, plain) = run_recorded(&world("paper-delay-free-plan.toml"), "ode", "plain");
+    assert!(!read(&plain).boxes.contains_key("/state_space/plane/zoom/cells"));
+}
+
 #[test]
 fn default_world_recording_on_the_rapier_arm() {
     let (j, path) = run_recorded(&world("arm-log-fine.toml"), "rapier", "default");
     assert_eq!(j["simulation"]["spec_met"], true);
     let c = read(&path);
-    assert_eq!(c.partition_boxes, 3721);
+    assert_eq!(c.boxes["/state_space/plane/partition"], 3721);
     let reached = j["simulation"]["waypoints_reached"].as_u64().expect("count") as usize;
     assert_eq!(reached, 12);
     assert!(c.text_rows.iter().filter(|t| t.contains("reached")).count() >= reached);
@@ -213,7 +250,7 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
     assert_eq!(stats.cells_drawn, 0);
     assert_eq!(stats.bytes, std::fs::metadata(&path).expect("written").len());
     let c = read(&path);
-    assert_eq!(c.partition_boxes, 0);
+    assert_eq!(c.boxes.get("/state_space/plane/partition"), None);
     assert!(!c.rows.contains_key("/state_space/plane/partition"));
     assert!(!c.rows.contains_key("/state_space/plane/controller"));
     // What stays readable is still there, and a note explains the rest.
