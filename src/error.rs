@@ -98,3 +98,8 @@ impl Error {
         Error::InvalidParameter { what: what.into(), message: message.into() }
     }
 }
+
+/// A number for messages: plain in the usual range, in scientific notation outside it.
+pub(crate) fn number(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e6).contains(&x.abs()) { format!("{x}") } else { format!("{x:e}") }
+}

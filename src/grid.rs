@@ -9,7 +9,7 @@
 //! box are therefore visited in increasing order, and each refined parent's sub-cells are
 //! contiguous. Knows nothing about dynamics or transitions.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, number};
 use crate::math::BoxN;
 use crate::quantize::{Axis, CellSet, MAX_AXIS_CELLS, Quantizer};
 
@@ -220,10 +220,9 @@ impl Partition {
     /// examples they agree: 9 sub-cells of the dead-zone cell with `Lambda delta = 0.3`, 16 of
     /// `[-0.9, -0.6]^2` with `0.1` (the paper says 25, THEORY.md 7.9).
     ///
-    /// Errors name the request as `refine[i].<field>`: a parent outside the grid, a parent
-    /// refined twice, a `Lambda delta` that is not positive, an `M` so small that `Q2` saturates
-    /// inside the parent (eq. (4) fails there), too many cells. Refining an already refined
-    /// partition is an error.
+    /// Errors name the request as `refine[i].<field>`: those of [`Partition::check_refinement`],
+    /// a parent refined twice, and too many cells in all. Refining an already refined partition is
+    /// an error.
     pub fn refine(mut self, requests: &[ZoomRefinement]) -> Result<Self> {
         if !self.refined.is_empty() {
             return Err(Error::invalid("refine", "the partition is already refined"));
@@ -289,7 +288,8 @@ impl Partition {
     /// Checks one refinement request against this grid and returns the `M` it will use. Errors
     /// name the field (`parent`, `lambda_delta`, `m_max`) and say what is allowed: a parent
     /// outside the grid, a `Lambda delta` that is not positive, an `M` so small that `Q2`
-    /// saturates inside the parent (eq. (4) fails there), or more sub-cells than ids allow.
+    /// saturates inside the parent (beyond `(M + 1/2) Lambda delta` its error exceeds the
+    /// in-range bound `Lambda delta / 2` without limit), or more sub-cells than ids allow.
     pub fn check_refinement(&self, request: &ZoomRefinement) -> Result<u32> {
         if request.parent.index() >= self.n_grid {
             return Err(Error::invalid(
@@ -299,7 +299,10 @@ impl Partition {
         }
         let ld = request.lambda_delta;
         if !(ld > 0.0 && ld.is_finite()) {
-            return Err(Error::invalid("lambda_delta", format!("must be positive and finite, got {ld}")));
+            return Err(Error::invalid(
+                "lambda_delta",
+                format!("must be positive and finite, got {}", number(ld)),
+            ));
         }
         let parent = self.grid_cell_bounds(request.parent);
         let reach = parent.lo.iter().chain(&parent.hi).fold(0.0f64, |m, v| m.max(v.abs()));
@@ -310,11 +313,11 @@ impl Partition {
                 return Err(Error::invalid(
                     "m_max",
                     format!(
-                        "M = {m} saturates inside grid cell {} ([{:?}, {:?}]): beyond (M + 1/2) Lambda delta = {} the zoom quantizer's error exceeds Lambda delta (eq. (4)); need M >= {needed}, or leave m_max out",
+                        "M = {m} saturates inside grid cell {} ([{:?}, {:?}]): beyond (M + 1/2) Lambda delta = {} the zoom quantizer maps everything to M Lambda delta, so its error exceeds the in-range bound Lambda delta / 2 and grows without bound (eq. (4)-(7)); need M >= {needed}, or leave m_max out",
                         request.parent.0,
                         parent.lo,
                         parent.hi,
-                        (f64::from(m) + 0.5) * ld
+                        number((f64::from(m) + 0.5) * ld)
                     ),
                 ));
             }
@@ -322,7 +325,11 @@ impl Partition {
             None if needed > f64::from(u32::MAX) => {
                 return Err(Error::invalid(
                     "lambda_delta",
-                    format!("{ld} needs more than 2^32 zoom levels to reach grid cell {}", request.parent.0),
+                    format!(
+                        "{} needs more than 2^32 zoom levels to reach grid cell {}",
+                        number(ld),
+                        request.parent.0
+                    ),
                 ));
             }
             None => needed as u32,
@@ -335,7 +342,8 @@ impl Partition {
             return Err(Error::invalid(
                 "lambda_delta",
                 format!(
-                    "{ld} splits grid cell {} into about {estimate:.3e} zoom cells, more than the limits allow ({MAX_AXIS_CELLS} per axis, {ID_LIMIT} in all); use a larger Lambda delta",
+                    "{} splits grid cell {} into about {estimate:.3e} zoom cells, more than the limits allow ({MAX_AXIS_CELLS} per axis, {ID_LIMIT} in all); use a larger Lambda delta",
+                    number(ld),
                     request.parent.0
                 ),
             ));
@@ -367,7 +375,10 @@ impl Partition {
             if axis.cell_bounds(first).1 <= b.lo[i] {
                 first += 1;
             }
-            if axis.cell_bounds(last).0 >= b.hi[i] && last > 0 {
+            if axis.cell_bounds(last).0 >= b.hi[i] {
+                if last == 0 {
+                    return Vec::new();
+                }
                 last -= 1;
             }
             if first > last || b.lo[i] >= b.hi[i] {
@@ -685,6 +696,17 @@ mod tests {
     }
 
     #[test]
+    fn a_sliver_of_a_zoom_region_merges_into_its_neighbour() {
+        // Lambda delta = 0.8 - 1e-12: the regions of +-0.8 reach into [-0.4, 0.4] by 5e-13, less
+        // than the axis tolerance; the zoom cell of 0 must still span the whole parent.
+        let p = paper(CellSet::LevelsInX).refine(&[zoom(12, 0.799999999999, None)]).expect("refined");
+        let sub = &p.refined()[0];
+        assert_eq!(sub.n_cells(), 1);
+        assert_eq!(sub.axes()[0].range(), (-0.4, 0.4));
+        assert_eq!(p.cell_of(&[0.39999999999999, 0.0]), Some(CellId(12)));
+    }
+
+    #[test]
     fn grid_cells_overlapping_leave_out_cells_that_only_touch() {
         let p = paper(CellSet::LevelsInX);
         // x1 in [-0.6, 0.4] overlaps grid columns 1 and 2 and touches 0 and 3; x2 in [-0.4, 0.4] is row 2.
@@ -693,6 +715,9 @@ mod tests {
         assert_eq!(p.grid_cells_overlapping(&p.domain()).len(), 25);
         assert!(p.grid_cells_overlapping(&BoxN::new(vec![0.0, 0.0], vec![0.0, 0.5])).is_empty());
         assert!(p.grid_cells_overlapping(&BoxN::new(vec![0.95, 0.0], vec![2.0, 0.5])).is_empty());
+        // Boxes that only touch the domain's lower or upper face select nothing.
+        assert!(p.grid_cells_overlapping(&BoxN::new(vec![-2.0, -0.3], vec![-0.9, 0.3])).is_empty());
+        assert!(p.grid_cells_overlapping(&BoxN::new(vec![0.9, -0.3], vec![2.0, 0.3])).is_empty());
     }
 
     #[test]
@@ -763,6 +788,9 @@ mod properties {
             let p = grid.refine(&requests).expect("refined");
             for r in p.refined() {
                 let parent = p.grid_cell_bounds(r.parent);
+                for (d, axis) in r.axes().iter().enumerate() {
+                    prop_assert_eq!(axis.range(), (parent.lo[d], parent.hi[d]));
+                }
                 let area: f64 = r.cell_ids().map(|id| p.cell(id).bounds().volume()).sum();
                 prop_assert!((area - parent.volume()).abs() <= 1e-12, "{} vs {}", area, parent.volume());
             }

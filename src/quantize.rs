@@ -318,6 +318,14 @@ impl Quantizer {
         let mut boundaries = Vec::with_capacity(selected.len() + 1);
         boundaries.push(selected[0].1);
         boundaries.extend(selected.iter().map(|c| c.2));
+        if cell_set == CellSet::CoverX {
+            // A cell that reaches into [lo, hi] by less than the tolerance was left out; the end
+            // cells absorb it, so that the axis covers [lo, hi] exactly (a zoom refinement relies
+            // on this to tile its parent).
+            boundaries[0] = lo;
+            let last = boundaries.len() - 1;
+            boundaries[last] = hi;
+        }
         Ok(Axis { boundaries, levels: selected.iter().map(|c| c.0).collect(), tie: self.tie() })
     }
 }
@@ -566,7 +574,7 @@ mod properties {
                 prop_assert_eq!(b.len(), axis.n_cells() + 1);
                 prop_assert!(b.windows(2).all(|w| w[0] < w[1]), "boundaries {:?}", b);
                 if set == CellSet::CoverX {
-                    prop_assert!(axis.range().0 >= lo && axis.range().1 <= lo + width);
+                    prop_assert_eq!(axis.range(), (lo, lo + width));
                 }
                 for j in 0..axis.n_cells() {
                     let (l, h) = axis.cell_bounds(j);

@@ -10,7 +10,7 @@ use crate::abstraction::{AbstractionParams, GrowthBound, InputSet, NominalStart,
 use crate::arm::{ArmPhysics, Rod, arm_plant};
 use crate::check::CheckParams;
 use crate::controller::SynthesisKind;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, number};
 use crate::grid::{Partition, ZoomRefinement};
 use crate::math::BoxN;
 use crate::model::{Arm, Dynamics};
@@ -771,6 +771,8 @@ fn refine(ctx: &Ctx<'_>, raw: &[RawRefine], grid: Partition) -> Result<Partition
     }
     let domain = grid.domain();
     let mut requests = Vec::new();
+    // The table of each request, to name it in errors of the whole refinement.
+    let mut table_of = Vec::new();
     // The table that selected each grid cell, to report a cell selected twice.
     let mut selected_by = std::collections::BTreeMap::new();
     for (i, r) in raw.iter().enumerate() {
@@ -854,10 +856,21 @@ fn refine(ctx: &Ctx<'_>, raw: &[RawRefine], grid: Partition) -> Result<Partition
             let request = ZoomRefinement { parent, lambda_delta: r.lambda_delta, m_max: r.m_max };
             grid.check_refinement(&request).map_err(|e| ctx.wrap(&key, e))?;
             requests.push(request);
+            table_of.push(i);
         }
     }
     grid.refine(&requests).map_err(|e| match e {
-        Error::InvalidParameter { message, .. } => ctx.err("state.refine", message),
+        // The library names request j as `refine[j].<field>`; name its table instead.
+        Error::InvalidParameter { what, message } => {
+            let table = what
+                .strip_prefix("refine[")
+                .and_then(|rest| rest.split_once(']'))
+                .and_then(|(j, field)| Some((table_of.get(j.parse::<usize>().ok()?)?, field)));
+            match table {
+                Some((i, field)) => ctx.err(&format!("state.refine[{i}]{field}"), message),
+                None => ctx.err("state.refine", message),
+            }
+        }
         other => ctx.wrap("state.refine", other),
     })
 }
@@ -1108,9 +1121,4 @@ fn world_spec(ctx: &Ctx<'_>, rs: &RawSpec, state_set: &BoxN, partition: &Partiti
         other => other,
     })?;
     Ok(WorldSpec { spec, rounded, initial_state: rs.initial_state.clone(), synthesis })
-}
-
-/// A number for messages: plain in the usual range, in scientific notation outside it.
-fn number(x: f64) -> String {
-    if x == 0.0 || (1e-4..1e6).contains(&x.abs()) { format!("{x}") } else { format!("{x:e}") }
 }

@@ -214,6 +214,17 @@ fn bad_refinements_get_clear_errors() {
             "already refined by state.refine[0]",
         ),
         (
+            "too many zoom cells in all, named by table",
+            variant(
+                base,
+                refine,
+                &format!(
+                    "{refine}\n[[state.refine]]\nregion = {{ lo = [-0.9, -0.9], hi = [-0.6, 0.9] }}\nlambda_delta = 1e-5\n"
+                ),
+            ),
+            "state.refine[1].lambda_delta",
+        ),
+        (
             "too many zoom cells",
             variant(base, "lambda_delta = 0.3\nm_max = 1", "lambda_delta = 1e-7"),
             "state.refine[0].lambda_delta",

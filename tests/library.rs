@@ -8,7 +8,7 @@ use symbench::abstraction::{Abstraction, InputId, Overapproximation};
 use symbench::check::{CheckParams, check, related_cells};
 use symbench::controller::Controller;
 use symbench::grid::{CellId, GridCell, ZoomRefinement};
-use symbench::math::{Rk4, SplitMix64};
+use symbench::math::{BoxN, Rk4, SplitMix64};
 use symbench::plant::OdePlant;
 use symbench::sim::{self, EventKind, Loop, SimParams};
 use symbench::synth;
@@ -120,6 +120,49 @@ proptest! {
         let report = check(&over, &abstraction, &params).expect("checks");
         prop_assert_eq!(report.violations, 0, "{:?}", report.counterexamples.first());
         prop_assert!(report.pairs_checked > 0);
+    }
+}
+
+/// The checker finds related cells with the same range lookup as the abstraction, so the lookup
+/// itself is checked here against brute force over every cell, on the shipped partition with the
+/// most zoom refinements: random boxes, degenerate boxes (points) and points on cell faces and
+/// corners, where several closed cells meet.
+#[test]
+fn range_lookup_on_a_refined_world_equals_brute_force() {
+    let world = load("arm-log-zoom.toml");
+    let p = &world.partition;
+    let cells: Vec<_> = p.cell_ids().map(|id| p.cell(id).bounds()).collect();
+    let brute = |b: &BoxN| -> Vec<u32> {
+        cells.iter().enumerate().filter(|(_, c)| c.meets(b)).map(|(i, _)| i as u32).collect()
+    };
+    let lookup = |b: &BoxN| -> Vec<u32> {
+        let mut ids = Vec::new();
+        if let Some(range) = p.cells_meeting(b) {
+            p.for_each_in_range(&range, |id| ids.push(id.0));
+        }
+        ids
+    };
+    let d = p.domain();
+    let mut rng = SplitMix64::new(11);
+    let mut queries = Vec::new();
+    for _ in 0..3000 {
+        let (a, b) = (rng.uniform(d.lo[0] - 0.1, d.hi[0] + 0.1), rng.uniform(d.lo[0] - 0.1, d.hi[0] + 0.1));
+        let (c, e) = (rng.uniform(d.lo[1] - 0.1, d.hi[1] + 0.1), rng.uniform(d.lo[1] - 0.1, d.hi[1] + 0.1));
+        let small = rng.uniform(0.0, 0.05);
+        queries.push(BoxN::new(vec![a.min(b), c.min(e)], vec![a.max(b), c.max(e)]));
+        queries.push(BoxN::new(vec![a, c], vec![a + small, c + small]));
+        queries.push(BoxN::new(vec![a, c], vec![a, c]));
+    }
+    // Corners and edge midpoints of every cell, as points.
+    for c in cells.iter().step_by(7) {
+        for x in [c.lo[0], 0.5 * (c.lo[0] + c.hi[0]), c.hi[0]] {
+            for y in [c.lo[1], c.hi[1]] {
+                queries.push(BoxN::new(vec![x, y], vec![x, y]));
+            }
+        }
+    }
+    for q in &queries {
+        assert_eq!(lookup(q), brute(q), "{q:?}");
     }
 }
 
