@@ -17,7 +17,7 @@ use symbench::mismatch::{MismatchParams, MismatchReport, MismatchSetup, plant_ch
 use symbench::plant::{Delays, PlantKind};
 use symbench::record::RecordingInput;
 use symbench::sim::{EventKind, Loop, SimParams};
-use symbench::world::{System, World, WorldSpec};
+use symbench::world::{World, WorldSpec};
 
 #[derive(Parser)]
 #[command(
@@ -82,6 +82,12 @@ enum Command {
         #[arg(long)]
         samples: Option<usize>,
         /// Print one JSON object on stdout instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run the SCOTS v0.2 benchmarks (vehicle reach-avoid, DC-DC safety) with SCOTS's conventions and with the sound default margin, and compare counts and times with SCOTS's.
+    Bench {
+        /// Print one JSON object on stdout instead of a table.
         #[arg(long)]
         json: bool,
     },
@@ -165,6 +171,7 @@ fn run(command: Command) -> Result<ExitCode, Failure> {
             cmd_run(world.as_deref(), plant, json, recording)
         }
         Command::PlantCheck { world, cells, json } => cmd_plant_check(&world, cells, json),
+        Command::Bench { json } => cmd_bench(json),
     }
 }
 
@@ -404,14 +411,15 @@ fn synthesis_json(world: &World, s: &Synthesized<'_>) -> serde_json::Value {
 }
 
 /// What a controller is, in words that never overstate it.
-fn controller_label(world: &World, controller: &Controller) -> &'static str {
+fn controller_label(world: &World, controller: &Controller) -> String {
     match (controller.kind, world.abstraction.is_sound()) {
-        (SynthesisKind::Sound, true) => {
-            "sound controller (guaranteed by the feedback refinement relation for the arm's ODE model)"
-        }
-        (SynthesisKind::Sound, false) => "controller on an UNSOUND abstraction (no guarantee)",
+        (SynthesisKind::Sound, true) => format!(
+            "sound controller (guaranteed by the feedback refinement relation for the {}'s ODE model)",
+            world.system.dynamics().name()
+        ),
+        (SynthesisKind::Sound, false) => "controller on an UNSOUND abstraction (no guarantee)".into(),
         (SynthesisKind::Plan, _) => {
-            "paper-like existential PLAN (not a guarantee; validated only by simulation)"
+            "paper-like existential PLAN (not a guarantee; validated only by simulation)".into()
         }
     }
 }
@@ -497,7 +505,9 @@ fn cmd_synth(path: &Path, as_json: bool, export: Option<&Path>) -> Result<ExitCo
         println!("synthesis    {}", controller_label(&world, &s.controller));
         println!("modes        {} (winning cells per mode {:?})", stats.modes, stats.winning_per_mode);
         println!("time         {:.4} s", stats.synth_secs);
-        if s.initial_winning {
+        if s.initial_winning && s.controller.safety {
+            println!("initial      winning: the controller keeps the state in the safe set forever");
+        } else if s.initial_winning {
             let v = s.initial_cell.and_then(|c| s.controller.value(0, c)).unwrap_or(0);
             println!("initial      winning, {v} steps to the first waypoint");
         } else {
@@ -505,6 +515,168 @@ fn cmd_synth(path: &Path, as_json: bool, export: Option<&Path>) -> Result<ExitCo
         }
     }
     Ok(if s.initial_winning { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// A SCOTS v0.2 benchmark and the figures `BENCHMARKS.md` gives for SCOTS on a machine of this
+/// project (sparse store, g++ -O3, one thread).
+struct Benchmark {
+    /// The shipped world file, and its text built in.
+    path: &'static str,
+    text: &'static str,
+    cells: usize,
+    inputs: usize,
+    /// Transitions from cells outside the obstacles (SCOTS gives obstacle cells none).
+    transitions: usize,
+    winning: usize,
+    abstraction_secs: f64,
+    synthesis_secs: f64,
+}
+
+const BENCHMARKS: [Benchmark; 2] = [
+    Benchmark {
+        path: "worlds/scots-dcdc.toml",
+        text: include_str!("../worlds/scots-dcdc.toml"),
+        cells: 639_200,
+        inputs: 2,
+        transitions: 3_782_927,
+        winning: 593_089,
+        abstraction_secs: 0.27,
+        synthesis_secs: 0.006,
+    },
+    Benchmark {
+        path: "worlds/scots-vehicle.toml",
+        text: include_str!("../worlds/scots-vehicle.toml"),
+        cells: 91_035,
+        inputs: 49,
+        transitions: 35_772_302,
+        winning: 48_018,
+        abstraction_secs: 2.62,
+        synthesis_secs: 0.23,
+    },
+];
+
+/// The integration margin of the bench's sound variant (the default of world files).
+const SOUND_MARGIN: f64 = 1e-6;
+
+fn cmd_bench(as_json: bool) -> Result<ExitCode, Failure> {
+    let mut rows = Vec::new();
+    for b in &BENCHMARKS {
+        let shipped = World::parse(b.text, Path::new(b.path))?;
+        let mut sound = shipped.clone();
+        sound.abstraction.integration_margin = SOUND_MARGIN;
+        for (variant, world) in [("scots", &shipped), ("sound", &sound)] {
+            let s = synthesize(world)?;
+            // SCOTS stores no transitions for obstacle cells; count the others.
+            let spec = &world_spec(world)?.spec;
+            let mut obstacle = vec![false; world.partition.n_cells()];
+            for o in &spec.obstacles {
+                for (a, m) in obstacle.iter_mut().zip(symbench::spec::cells_meeting(&world.partition, o)) {
+                    *a |= m;
+                }
+            }
+            let transitions: usize = world
+                .partition
+                .cell_ids()
+                .filter(|c| !obstacle[c.index()])
+                .map(|c| world.inputs.input_ids().map(|u| s.abstraction.post(c, u).len()).sum::<usize>())
+                .sum();
+            let a = s.abstraction.stats();
+            let synthesis = s.controller.stats();
+            rows.push(json!({
+                "benchmark": world.name,
+                "variant": variant,
+                "integration_margin": world.abstraction.integration_margin,
+                "cells": a.cells,
+                "inputs": a.inputs,
+                "transitions": transitions,
+                "transitions_with_obstacle_cells": a.transitions,
+                "winning_cells": synthesis.winning_cells,
+                "build_secs": a.build_secs,
+                "synth_secs": synthesis.synth_secs,
+                "threads": a.threads,
+                "store_bytes_per_transition": a.store_bytes as f64 / a.transitions.max(1) as f64,
+                "equal_to_scots": {
+                    "cells": a.cells == b.cells,
+                    "inputs": a.inputs == b.inputs,
+                    "transitions": transitions == b.transitions,
+                    "winning_cells": synthesis.winning_cells == b.winning,
+                },
+                "scots": {
+                    "cells": b.cells,
+                    "inputs": b.inputs,
+                    "transitions": b.transitions,
+                    "winning_cells": b.winning,
+                    "abstraction_secs": b.abstraction_secs,
+                    "synthesis_secs": b.synthesis_secs,
+                },
+            }));
+        }
+    }
+    if as_json {
+        print_json(&json!({ "benchmarks": rows, "sound_margin": SOUND_MARGIN }))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let int = |v: &serde_json::Value| v.as_u64().unwrap_or(0);
+    let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    println!(
+        "{:<14} {:<6} {:>8} {:>6} {:>11} {:>8} {:>8} {:>8} {:>7} {:>6}",
+        "benchmark",
+        "margin",
+        "cells",
+        "inputs",
+        "transitions",
+        "winning",
+        "build s",
+        "synth s",
+        "threads",
+        "B/tr"
+    );
+    for r in &rows {
+        println!(
+            "{:<14} {:<6} {:>8} {:>6} {:>11} {:>8} {:>8.3} {:>8.4} {:>7} {:>6.1}",
+            r["benchmark"].as_str().unwrap_or(""),
+            r["variant"].as_str().unwrap_or(""),
+            int(&r["cells"]),
+            int(&r["inputs"]),
+            int(&r["transitions"]),
+            int(&r["winning_cells"]),
+            num(&r["build_secs"]),
+            num(&r["synth_secs"]),
+            int(&r["threads"]),
+            num(&r["store_bytes_per_transition"]),
+        );
+        if r["variant"] == "scots" {
+            let sc = &r["scots"];
+            let differ: Vec<&str> = ["cells", "inputs", "transitions", "winning_cells"]
+                .into_iter()
+                .filter(|k| r["equal_to_scots"][*k] != true)
+                .collect();
+            println!(
+                "{:<14} {:<6} {:>8} {:>6} {:>11} {:>8} {:>8.3} {:>8.4} {:>7}  {}",
+                "  SCOTS v0.2",
+                "",
+                int(&sc["cells"]),
+                int(&sc["inputs"]),
+                int(&sc["transitions"]),
+                int(&sc["winning_cells"]),
+                num(&sc["abstraction_secs"]),
+                num(&sc["synthesis_secs"]),
+                1,
+                if differ.is_empty() {
+                    "all counts equal".to_string()
+                } else {
+                    format!("differ: {}", differ.join(", "))
+                }
+            );
+        }
+    }
+    println!(
+        "margin: scots = the world's integration_margin, SCOTS's 2 z (it does not cover RK4's own error); sound = {SOUND_MARGIN:e}, the default"
+    );
+    println!(
+        "transitions: from cells outside the obstacles (SCOTS stores none for obstacle cells); B/tr: store bytes per transition"
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Where `run` writes its recording.
@@ -527,8 +699,9 @@ fn cmd_run(
         Some(p) => World::load(p)?,
         None => World::parse(DEFAULT_WORLD, Path::new(DEFAULT_WORLD_PATH))?,
     };
+    // A system without a plant, or bad physical parameters, fail before the abstraction is built.
+    world.arm()?;
     if plant_choice == PlantChoice::Rapier {
-        // Bad physical parameters fail before the abstraction is built.
         world.rod()?;
     }
     let record_path = match recording {
@@ -750,7 +923,7 @@ fn mismatch_json(world: &World, report: &MismatchReport) -> Result<serde_json::V
 fn cmd_plant_check(path: &Path, cells: usize, as_json: bool) -> Result<ExitCode, Failure> {
     let world = World::load(path)?;
     world.rod()?;
-    let System::Arm(arm) = &world.system;
+    let arm = world.arm()?;
     let initial_state =
         world.spec.as_ref().map_or_else(|| world.state_set.centre(), |s| s.initial_state.clone());
     let setup = MismatchSetup {

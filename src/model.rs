@@ -1,5 +1,6 @@
 //! Systems `x' = f(x, u)` with what a sound abstraction needs from them: the vector field and a
-//! growth-bound matrix. Built in: the robotic arm of the paper's Section 6 (eq. (18)–(19)). A user
+//! growth-bound matrix. Built in: the robotic arm of the paper's Section 6 (eq. (18)–(19)), and
+//! the vehicle and DC-DC converter of the SCOTS benchmarks (`BENCHMARKS.md`). A user
 //! of the library implements [`Dynamics`] for their own system. Knows nothing about cells.
 
 use nalgebra::DMatrix;
@@ -73,6 +74,120 @@ impl Dynamics for Arm {
 
     fn parameters(&self) -> Vec<(String, f64)> {
         vec![("m".into(), self.m), ("l".into(), self.l)]
+    }
+}
+
+/// The vehicle of SCOTS's path-planning benchmark (BENCHMARKS.md): state `(x, y, theta)` (m, m,
+/// rad), input `(v, phi)` (speed m/s, steering angle rad), with `alpha = atan(tan(phi)/2)`:
+/// `x' = v cos(alpha + theta)/cos(alpha)`, `y' = v sin(alpha + theta)/cos(alpha)`,
+/// `theta' = v tan(phi)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Vehicle;
+
+impl Dynamics for Vehicle {
+    fn name(&self) -> &str {
+        "vehicle"
+    }
+
+    fn state_dim(&self) -> usize {
+        3
+    }
+
+    fn input_dim(&self) -> usize {
+        2
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let alpha = (u[1].tan() / 2.0).atan();
+        dx[0] = u[0] * (alpha + x[2]).cos() / alpha.cos();
+        dx[1] = u[0] * (alpha + x[2]).sin() / alpha.cos();
+        dx[2] = u[0] * u[1].tan();
+    }
+
+    /// Only `theta` enters the vector field, with `|∂x'/∂theta|, |∂y'/∂theta| <= |v|/cos(alpha)
+    /// = |v| sqrt(tan(phi)^2/4 + 1) = c`, globally: `L = [[0, 0, c], [0, 0, c], [0, 0, 0]]`, and
+    /// `e^{L tau} r = (r_x + c tau r_theta, r_y + c tau r_theta, r_theta)`, SCOTS's closed form.
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+        let c = u[0].abs() * ((u[1].tan().powi(2) / 4.0) + 1.0).sqrt();
+        DMatrix::from_row_slice(3, 3, &[0.0, 0.0, c, 0.0, 0.0, c, 0.0, 0.0, 0.0])
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+}
+
+/// The DC-DC boost converter of SCOTS's safety benchmark (BENCHMARKS.md): state `(i_l, v_c)`,
+/// a switched affine system whose input is the mode, 1 or 2 (the input `u < 1.5` selects mode 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DcDc {
+    /// Capacitance `xc`.
+    pub xc: f64,
+    /// Inductance `xl`.
+    pub xl: f64,
+    /// Capacitor resistance `rc`.
+    pub rc: f64,
+    /// Inductor resistance `rl`.
+    pub rl: f64,
+    /// Load resistance `ro`.
+    pub ro: f64,
+    /// Source voltage `vs`.
+    pub vs: f64,
+}
+
+impl DcDc {
+    /// The benchmark's parameters: `xc = 70, xl = 3, rc = 0.005, rl = 0.05, ro = 1, vs = 1`.
+    pub const BENCHMARK: DcDc = DcDc { xc: 70.0, xl: 3.0, rc: 0.005, rl: 0.05, ro: 1.0, vs: 1.0 };
+
+    /// The system matrix `A` and offset `b` of a mode (`x' = A x + b`).
+    fn affine(&self, u: &[f64]) -> ([[f64; 2]; 2], [f64; 2]) {
+        let DcDc { xc, xl, rc, rl, ro, vs } = *self;
+        if u[0] < 1.5 {
+            ([[-rl / xl, 0.0], [0.0, -1.0 / (xc * (ro + rc))]], [vs / xl, 0.0])
+        } else {
+            (
+                [
+                    [-(rl + ro * rc / (ro + rc)) / xl, -(ro / (5.0 * (ro + rc))) / xl],
+                    [(5.0 * ro / (ro + rc)) / xc, -(1.0 / (ro + rc)) / xc],
+                ],
+                [vs / xl, 0.0],
+            )
+        }
+    }
+}
+
+impl Dynamics for DcDc {
+    fn name(&self) -> &str {
+        "dcdc"
+    }
+
+    fn state_dim(&self) -> usize {
+        2
+    }
+
+    fn input_dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let (a, b) = self.affine(u);
+        dx[0] = a[0][0] * x[0] + a[0][1] * x[1] + b[0];
+        dx[1] = a[1][0] * x[0] + a[1][1] * x[1] + b[1];
+    }
+
+    /// The mode's system matrix with its off-diagonal entries replaced by their absolute values
+    /// (exact for a linear system).
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+        let (a, _) = self.affine(u);
+        DMatrix::from_row_slice(2, 2, &[a[0][0], a[0][1].abs(), a[1][0].abs(), a[1][1]])
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        let DcDc { xc, xl, rc, rl, ro, vs } = *self;
+        [("xc", xc), ("xl", xl), ("rc", rc), ("rl", rl), ("ro", ro), ("vs", vs)]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect()
     }
 }
 
@@ -153,6 +268,34 @@ mod tests {
         }
         let region = BoxN::new(vec![-1.0, -1.0], vec![1.0, 1.0]);
         assert!(metzler_bound_excess(&Weak, &region, &[vec![0.0]], 200, 2) > 0.5);
+    }
+
+    #[test]
+    fn benchmark_growth_bounds_hold() {
+        let region = BoxN::new(vec![0.0, 0.0, -3.5], vec![10.0, 10.0, 3.5]);
+        let inputs: Vec<Vec<f64>> =
+            [-0.9, 0.0, 0.6].iter().flat_map(|v| [-0.9, 0.3, 0.9].map(|phi| vec![*v, phi])).collect();
+        let excess = metzler_bound_excess(&Vehicle, &region, &inputs, 300, 3);
+        assert!(excess <= 1e-6, "vehicle excess {excess}");
+        let region = BoxN::new(vec![1.15, 5.45], vec![1.55, 5.85]);
+        let excess = metzler_bound_excess(&DcDc::BENCHMARK, &region, &[vec![1.0], vec![2.0]], 300, 4);
+        assert!(excess <= 1e-6, "dcdc excess {excess}");
+    }
+
+    #[test]
+    fn benchmark_vector_fields_by_hand() {
+        let mut dx = [0.0; 3];
+        // Straight ahead: alpha = 0, so (v cos theta, v sin theta, 0).
+        Vehicle.rhs(&[1.0, 2.0, 0.0], &[0.5, 0.0], &mut dx);
+        assert!((dx[0] - 0.5).abs() < 1e-15 && dx[1].abs() < 1e-15 && dx[2] == 0.0);
+        let mut dx = [0.0; 2];
+        let dcdc = DcDc::BENCHMARK;
+        dcdc.rhs(&[1.0, 5.0], &[1.0], &mut dx);
+        assert!((dx[0] - (-0.05 / 3.0 + 1.0 / 3.0)).abs() < 1e-15);
+        assert!((dx[1] - (-5.0 / (70.0 * 1.005))).abs() < 1e-15);
+        dcdc.rhs(&[1.0, 5.0], &[2.0], &mut dx);
+        let i_l = -(0.05 + 0.005 / 1.005) / 3.0 - (1.0 / (5.0 * 1.005)) / 3.0 * 5.0 + 1.0 / 3.0;
+        assert!((dx[0] - i_l).abs() < 1e-15);
     }
 
     #[test]

@@ -18,6 +18,12 @@ pub enum CellSet {
     /// The cells that meet the interior of `[lo, hi]`, clipped to it, so that the axis covers the
     /// whole range (eq. (9) with the boundary pieces). 49 states for the paper's X.
     CoverX,
+    /// SCOTS v0.2's uniform grid, unclipped, with the cell range computed exactly as its
+    /// `UniformGrid` does (`llround(|b|/eta ± (1/2 - eta/1e10))` per end), floating-point
+    /// rounding included, so that counts match SCOTS's. It means "the cells meeting the interior
+    /// of `[lo, hi]`" except where the rounding drops an end cell whose centre is the bound (the
+    /// DC-DC benchmark's 800 × 799 cells, not 801 × 801). Uniform quantizers only.
+    Scots,
 }
 
 /// Which neighbour owns a boundary point at runtime.
@@ -296,6 +302,9 @@ impl Quantizer {
                 format!("must be a non-empty interval lo < hi, got [{lo}, {hi}]"),
             ));
         }
+        if cell_set == CellSet::Scots {
+            return self.scots_axis(lo, hi);
+        }
         let scale = lo.abs().max(hi.abs()).max(1.0);
         let tol = 1e-12 * scale;
         let candidates = self.candidate_cells(lo, hi)?;
@@ -308,6 +317,7 @@ impl Quantizer {
                 .filter(|(_, l, h)| *l < hi - tol && *h > lo + tol)
                 .map(|(q, l, h)| (q, l.max(lo), h.min(hi)))
                 .collect(),
+            CellSet::Scots => unreachable!("handled above"),
         };
         if selected.is_empty() {
             return Err(Error::invalid(
@@ -327,6 +337,50 @@ impl Quantizer {
             boundaries[last] = hi;
         }
         Ok(Axis { boundaries, levels: selected.iter().map(|c| c.0).collect(), tie: self.tie() })
+    }
+}
+
+impl Quantizer {
+    /// The axis of [`CellSet::Scots`]: SCOTS v0.2's `UniformGrid` range rule (BENCHMARKS.md).
+    fn scots_axis(&self, lo: f64, hi: f64) -> Result<Axis> {
+        let Quantizer::Uniform { eta } = *self else {
+            return Err(Error::invalid(
+                "cell_set",
+                "\"scots\" is SCOTS's uniform grid: it needs a uniform quantizer",
+            ));
+        };
+        // SCOTS's "rounding heuristic": the number of grid points from 0 to each bound.
+        let delta = eta / 1e10;
+        let sign = |b: f64| {
+            if b > 0.0 {
+                1.0
+            } else if b < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        let (sign_l, sign_u) = (sign(lo), sign(hi));
+        // llround: to the nearest integer, halves away from zero (f64::round).
+        let no_l = (lo.abs() / eta + sign_l * (0.5 - delta)).round();
+        let no_u = (hi.abs() / eta - sign_u * (0.5 - delta)).round();
+        let (k_first, k_last) = (sign_l * no_l, sign_u * no_u);
+        let count = k_last - k_first + 1.0;
+        if !count.is_finite() || count > MAX_AXIS_CELLS as f64 {
+            return Err(too_many(count));
+        }
+        if count < 1.0 {
+            return Err(Error::invalid(
+                "range",
+                format!("SCOTS's grid rule leaves no cell of step {eta} in [{lo}, {hi}]"),
+            ));
+        }
+        let (k_first, k_last) = (k_first as i64, k_last as i64);
+        let levels: Vec<f64> = (k_first..=k_last).map(|k| tidy(k as f64 * eta)).collect();
+        let mut boundaries = Vec::with_capacity(levels.len() + 1);
+        boundaries.push(tidy((k_first as f64 - 0.5) * eta));
+        boundaries.extend((k_first..=k_last).map(|k| tidy((k as f64 + 0.5) * eta)));
+        Ok(Axis { boundaries, levels, tie: Tie::Upper })
     }
 }
 
@@ -502,6 +556,26 @@ mod tests {
     }
 
     #[test]
+    fn scots_grid_rule_reproduces_the_benchmark_counts() {
+        // BENCHMARKS.md: vehicle 51 x 51 x 35, inputs 7 x 7; DC-DC 800 x 799 (floating-point
+        // rounding drops the cell centred on each lower bound and on 5.85), inputs {1, 2}.
+        let count = |lo: f64, hi: f64, eta: f64| {
+            Quantizer::uniform(eta).expect("valid").axis(lo, hi, CellSet::Scots).expect("axis")
+        };
+        let x = count(0.0, 10.0, 0.2);
+        assert_eq!((x.n_cells(), x.levels()[0], x.range()), (51, 0.0, (-0.1, 10.1)));
+        assert_eq!(count(-3.5, 3.5, 0.2).n_cells(), 35);
+        assert_eq!(count(-1.0, 1.0, 0.3).n_cells(), 7);
+        let i_l = count(1.15, 1.55, 2.0 / 4000.0);
+        assert_eq!((i_l.n_cells(), i_l.levels()[0], i_l.levels()[799]), (800, 1.1505, 1.55));
+        let v_c = count(5.45, 5.85, 2.0 / 4000.0);
+        assert_eq!((v_c.n_cells(), v_c.levels()[0], v_c.levels()[798]), (799, 5.4505, 5.8495));
+        assert_eq!(count(1.0, 2.0, 1.0).levels(), &[1.0, 2.0]);
+        let log = Quantizer::Logarithmic(paper_log());
+        assert!(log.axis(-1.0, 1.0, CellSet::Scots).is_err());
+    }
+
+    #[test]
     fn uniform_ties_go_up() {
         let a = Quantizer::uniform(1.0).expect("valid").axis(-2.0, 2.0, CellSet::LevelsInX);
         let a = a.expect("axis");
@@ -561,7 +635,7 @@ mod properties {
     }
 
     fn any_cell_set() -> impl Strategy<Value = CellSet> {
-        prop_oneof![Just(CellSet::LevelsInX), Just(CellSet::CoverX)]
+        prop_oneof![Just(CellSet::LevelsInX), Just(CellSet::CoverX), Just(CellSet::Scots)]
     }
 
     proptest! {

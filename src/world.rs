@@ -13,7 +13,7 @@ use crate::controller::SynthesisKind;
 use crate::error::{Error, Result, number};
 use crate::grid::{Partition, ZoomRefinement};
 use crate::math::BoxN;
-use crate::model::{Arm, Dynamics};
+use crate::model::{Arm, DcDc, Dynamics, Vehicle};
 use crate::plant::{Delays, InitialHistory, Plant, PlantKind, divergence_box};
 use crate::quantize::{Axis, CellSet, Logarithmic, Quantizer};
 use crate::spec::{AbstractSpec, Goal, NamedRegion, PaperMotion, Spec, paper_waypoints};
@@ -172,6 +172,8 @@ fn default_dt() -> f64 {
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 enum SystemKind {
     Arm,
+    Vehicle,
+    Dcdc,
 }
 
 #[derive(Debug, Deserialize)]
@@ -180,6 +182,12 @@ struct RawSystem {
     kind: SystemKind,
     m: Option<f64>,
     l: Option<f64>,
+    xc: Option<f64>,
+    xl: Option<f64>,
+    rc: Option<f64>,
+    rl: Option<f64>,
+    ro: Option<f64>,
+    vs: Option<f64>,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy)]
@@ -215,6 +223,7 @@ enum RawCellSet {
     #[default]
     LevelsInX,
     CoverX,
+    Scots,
 }
 
 #[derive(Debug, Deserialize)]
@@ -316,6 +325,10 @@ struct RawCheck {
 pub enum System {
     /// The arm of Section 6.
     Arm(Arm),
+    /// The vehicle of the SCOTS path-planning benchmark.
+    Vehicle(Vehicle),
+    /// The DC-DC boost converter of the SCOTS safety benchmark.
+    DcDc(DcDc),
 }
 
 impl System {
@@ -323,6 +336,8 @@ impl System {
     pub fn dynamics(&self) -> &dyn Dynamics {
         match self {
             System::Arm(arm) => arm,
+            System::Vehicle(vehicle) => vehicle,
+            System::DcDc(dcdc) => dcdc,
         }
     }
 }
@@ -436,8 +451,51 @@ impl World {
         let name =
             file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "world".into());
 
+        let rs = &raw.system;
+        let arm_keys = [("m", rs.m.is_some()), ("l", rs.l.is_some())];
+        let dcdc_keys = [
+            ("xc", rs.xc.is_some()),
+            ("xl", rs.xl.is_some()),
+            ("rc", rs.rc.is_some()),
+            ("rl", rs.rl.is_some()),
+            ("ro", rs.ro.is_some()),
+            ("vs", rs.vs.is_some()),
+        ];
+        let unused = |keys: &[(&str, bool)], kind: &str| match keys.iter().find(|k| k.1) {
+            Some((key, _)) => {
+                Err(ctx.err(&format!("system.{key}"), format!("not a parameter of kind = \"{kind}\"")))
+            }
+            None => Ok(()),
+        };
         let system = match raw.system.kind {
+            SystemKind::Vehicle => {
+                unused(&arm_keys, "vehicle")?;
+                unused(&dcdc_keys, "vehicle")?;
+                System::Vehicle(Vehicle)
+            }
+            SystemKind::Dcdc => {
+                unused(&arm_keys, "dcdc")?;
+                let d = DcDc::BENCHMARK;
+                let positive = |key: &str, value: Option<f64>, default: f64| -> Result<f64> {
+                    let v = value.unwrap_or(default);
+                    if v > 0.0 && v.is_finite() {
+                        Ok(v)
+                    } else {
+                        Err(ctx
+                            .err(&format!("system.{key}"), format!("must be positive and finite, got {v}")))
+                    }
+                };
+                System::DcDc(DcDc {
+                    xc: positive("xc", rs.xc, d.xc)?,
+                    xl: positive("xl", rs.xl, d.xl)?,
+                    rc: positive("rc", rs.rc, d.rc)?,
+                    rl: positive("rl", rs.rl, d.rl)?,
+                    ro: positive("ro", rs.ro, d.ro)?,
+                    vs: positive("vs", rs.vs, d.vs)?,
+                })
+            }
             SystemKind::Arm => {
+                unused(&dcdc_keys, "arm")?;
                 let m = raw.system.m.ok_or_else(|| {
                     ctx.err("system.m", "required for kind = \"arm\" (gravity coefficient, 1/s^2)")
                 })?;
@@ -606,7 +664,7 @@ impl World {
         }
         let simulation = SimulationConfig { horizon_secs: sim.horizon_secs, dt_secs };
         let spec = match &raw.spec {
-            Some(rs) => Some(world_spec(&ctx, rs, &state_set, &partition)?),
+            Some(rs) => Some(world_spec(&ctx, rs, &state_set, &partition, matches!(system, System::Arm(_)))?),
             None => None,
         };
 
@@ -653,8 +711,21 @@ impl World {
     /// and key (for example `system.m`, which must be positive for the Rapier arm).
     pub fn rod(&self) -> Result<Rod> {
         let ctx = Ctx { file: &self.file };
+        Rod::derive(self.arm()?, &self.physics).map_err(|e| ctx.rekey(e))
+    }
+
+    /// The arm, or an error naming `system.kind` for the other systems: the plants (`run`,
+    /// `plant-check`) model the arm only.
+    pub fn arm(&self) -> Result<&Arm> {
         match &self.system {
-            System::Arm(arm) => Rod::derive(arm, &self.physics).map_err(|e| ctx.rekey(e)),
+            System::Arm(arm) => Ok(arm),
+            other => Err(Ctx { file: &self.file }.err(
+                "system.kind",
+                format!(
+                    "\"{}\" has no plant: `run` and `plant-check` drive the arm (kind = \"arm\"); use abstract, check, synth or bench",
+                    other.dynamics().name()
+                ),
+            )),
         }
     }
 
@@ -669,7 +740,7 @@ impl World {
         if kind == PlantKind::Rapier {
             self.rod()?;
         }
-        let System::Arm(arm) = &self.system;
+        let arm = self.arm()?;
         arm_plant(
             kind,
             arm,
@@ -752,12 +823,18 @@ fn set_axes(ctx: &Ctx<'_>, key: &str, raw: &RawSet, dim: usize) -> Result<SetAxe
     let cell_set = match raw.cell_set {
         RawCellSet::LevelsInX => CellSet::LevelsInX,
         RawCellSet::CoverX => CellSet::CoverX,
+        RawCellSet::Scots => CellSet::Scots,
     };
     let mut quantizers = Vec::with_capacity(dim);
     let mut axes = Vec::with_capacity(dim);
     for (i, (qkey, rq)) in raw_quantizers.iter().enumerate() {
         let q = quantizer(ctx, qkey, rq)?;
-        let axis = q.axis(raw.lo[i], raw.hi[i], cell_set).map_err(|e| ctx.wrap(qkey, e))?;
+        let axis = q.axis(raw.lo[i], raw.hi[i], cell_set).map_err(|e| match e {
+            Error::InvalidParameter { what, message } if what == "cell_set" => {
+                ctx.err(&format!("{key}.cell_set"), message)
+            }
+            other => ctx.wrap(qkey, other),
+        })?;
         quantizers.push(q);
         axes.push(axis);
     }
@@ -952,7 +1029,13 @@ fn paper_points(phi: f64) -> [[f64; 2]; 5] {
     [[-phi, 0.0], [0.0, 0.0], [0.0, phi], [phi, 0.0], [0.0, -phi]]
 }
 
-fn world_spec(ctx: &Ctx<'_>, rs: &RawSpec, state_set: &BoxN, partition: &Partition) -> Result<WorldSpec> {
+fn world_spec(
+    ctx: &Ctx<'_>,
+    rs: &RawSpec,
+    state_set: &BoxN,
+    partition: &Partition,
+    is_arm: bool,
+) -> Result<WorldSpec> {
     let n = state_set.dim();
     if rs.initial_state.len() != n || !state_set.contains(&rs.initial_state) {
         return Err(ctx.err(
@@ -1021,7 +1104,7 @@ fn world_spec(ctx: &Ctx<'_>, rs: &RawSpec, state_set: &BoxN, partition: &Partiti
         }
         RawSpecKind::Paper => {
             unused(&[("target", rs.target.is_some()), ("targets", rs.targets.is_some())], "paper")?;
-            if n != 2 {
+            if n != 2 || !is_arm {
                 return Err(ctx
                     .err("spec.kind", "\"paper\" is the periodic specification of the paper's 2-state arm"));
             }

@@ -241,6 +241,87 @@ fn bad_refinements_get_clear_errors() {
     }
 }
 
+/// The SCOTS v0.2 benchmarks with SCOTS's conventions (BENCHMARKS.md): cells, inputs and
+/// transitions equal SCOTS's on both, and the DC-DC winning domain too. The vehicle's winning
+/// domain has 140 cells more than BENCHMARKS.md's 48,018 (README, *SCOTS benchmarks*); pinned here
+/// as ours. About 40 s in the test profile.
+#[test]
+fn scots_benchmarks_reproduce_scots_counts() {
+    let out = symbench(&["bench", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    let row = |name: &str, variant: &str| {
+        j["benchmarks"]
+            .as_array()
+            .expect("rows")
+            .iter()
+            .find(|r| r["benchmark"] == name && r["variant"] == variant)
+            .cloned()
+            .unwrap_or_else(|| panic!("no row {name}/{variant}: {j}"))
+    };
+    let dcdc = row("scots-dcdc", "scots");
+    assert_eq!((dcdc["cells"].as_u64(), dcdc["inputs"].as_u64()), (Some(639_200), Some(2)));
+    assert_eq!(dcdc["transitions"], 3_782_927);
+    assert_eq!(dcdc["winning_cells"], 593_089);
+    assert!(dcdc["equal_to_scots"].as_object().expect("flags").values().all(|v| v == true), "{dcdc}");
+    let vehicle = row("scots-vehicle", "scots");
+    assert_eq!((vehicle["cells"].as_u64(), vehicle["inputs"].as_u64()), (Some(91_035), Some(49)));
+    assert_eq!(vehicle["transitions"], 35_772_302);
+    assert_eq!(vehicle["transitions_with_obstacle_cells"], 50_509_237);
+    assert_eq!(vehicle["winning_cells"], 48_158);
+    assert_eq!(vehicle["equal_to_scots"]["winning_cells"], false);
+    // The sound default margin (1e-6) adds transitions on the DC-DC grid (eta = 5e-4), and loses
+    // one winning cell; on the vehicle (eta = 0.2) it changes nothing.
+    let sound = row("scots-dcdc", "sound");
+    assert_eq!(sound["transitions"], 3_798_086);
+    assert_eq!(sound["winning_cells"], 593_088);
+    assert_eq!(row("scots-vehicle", "sound")["transitions"], 35_772_302);
+}
+
+/// Systems other than the arm have no plant; their parameters and grids are checked like the arm's.
+#[test]
+fn benchmark_systems_get_clear_errors() {
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "arm key on the vehicle",
+            variant("scots-vehicle.toml", "kind = \"vehicle\"", "kind = \"vehicle\"\nm = 1.0"),
+            "system.m",
+        ),
+        (
+            "dcdc key on the arm",
+            variant("paper-delay-free.toml", "l = 1.5", "l = 1.5\nxc = 70.0"),
+            "system.xc",
+        ),
+        (
+            "non-positive dcdc parameter",
+            variant("scots-dcdc.toml", "kind = \"dcdc\"", "kind = \"dcdc\"\nxc = 0.0"),
+            "system.xc",
+        ),
+        (
+            "scots grid with a log quantizer",
+            variant("paper-delay-free.toml", "cell_set = \"levels-in-x\"", "cell_set = \"scots\""),
+            "state.cell_set",
+        ),
+        (
+            "paper spec on the converter",
+            variant("scots-dcdc.toml", "kind = \"safety\"", "kind = \"paper\""),
+            "spec.kind",
+        ),
+    ];
+    for (what, text, key) in cases {
+        let path = write_world("bad.toml", &text);
+        let out = symbench(&["abstract", arg(&path)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains(key) && err.contains("bad.toml"), "{what}: {err}");
+    }
+    for command in ["run", "plant-check"] {
+        let out = symbench(&[command, arg(&world("scots-dcdc.toml"))]);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("system.kind"));
+    }
+}
+
 const GOLDEN_LOG_FINE_TRANSITIONS: u64 = 511_737;
 const GOLDEN_UNIFORM_FINE_TRANSITIONS: u64 = 172_887;
 /// 625 logarithmic grid cells, of which the 225 with a side longer than 0.12 are refined into
