@@ -230,15 +230,7 @@ fn bad_refinements_get_clear_errors() {
             "state.refine[0].lambda_delta",
         ),
     ];
-    for (what, text, key) in cases {
-        let path = write_world("bad.toml", &text);
-        let out = symbench(&["abstract", arg(&path)]);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
-        assert!(err.contains("bad.toml"), "{what}: message does not name the file: {err}");
-        assert!(err.contains(key), "{what}: message does not name {key}: {err}");
-        assert!(!err.contains("panicked"), "{what}: {err}");
-    }
+    assert_world_errors(&cases);
 }
 
 /// The SCOTS v0.2 benchmarks with SCOTS's conventions (BENCHMARKS.md): cells, inputs and
@@ -308,13 +300,7 @@ fn benchmark_systems_get_clear_errors() {
             "spec.kind",
         ),
     ];
-    for (what, text, key) in cases {
-        let path = write_world("bad.toml", &text);
-        let out = symbench(&["abstract", arg(&path)]);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
-        assert!(err.contains(key) && err.contains("bad.toml"), "{what}: {err}");
-    }
+    assert_world_errors(&cases);
     for command in ["run", "plant-check"] {
         let out = symbench(&[command, arg(&world("scots-dcdc.toml"))]);
         assert_eq!(out.status.code(), Some(2));
@@ -529,15 +515,7 @@ fn bad_worlds_get_clear_errors() {
             "kind = \"logarithmic\"",
         ),
     ];
-    for (what, text, key) in cases {
-        let path = write_world("bad.toml", &text);
-        let out = symbench(&["abstract", arg(&path)]);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
-        assert!(err.contains("bad.toml"), "{what}: message does not name the file: {err}");
-        assert!(err.contains(key), "{what}: message does not name {key}: {err}");
-        assert!(!err.contains("panicked"), "{what}: {err}");
-    }
+    assert_world_errors(&cases);
     let out = symbench(&["check", "/nonexistent/world.toml"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/world.toml"));
@@ -740,4 +718,18 @@ fn a_folder_is_not_an_output_file() {
     let out = symbench(&["abstract", arg(&world("paper-delay-free.toml")), "--export", arg(&dir)]);
     assert_eq!(out.status.code(), Some(2));
     assert_eq!(std::fs::read_dir(&dir).expect("dir").count(), 0, "nothing left in the folder");
+}
+
+/// Each `(what, world text, key)` case makes `abstract` exit 2 with a message that names the file
+/// and the key, without a panic.
+fn assert_world_errors(cases: &[(&str, String, &str)]) {
+    for (what, text, key) in cases {
+        let path = write_world("bad.toml", text);
+        let out = symbench(&["abstract", arg(&path)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains("bad.toml"), "{what}: message does not name the file: {err}");
+        assert!(err.contains(key), "{what}: message does not name {key}: {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+    }
 }
