@@ -555,8 +555,8 @@ const BENCHMARKS: [Benchmark; 2] = [
     },
 ];
 
-/// The integration margin of the bench's sound variant (the default of world files).
-const SOUND_MARGIN: f64 = 1e-6;
+/// The integration margin of the bench's sound variant: the default of world files.
+const SOUND_MARGIN: f64 = symbench::world::DEFAULT_INTEGRATION_MARGIN;
 
 fn cmd_bench(as_json: bool) -> Result<ExitCode, Failure> {
     let mut rows = Vec::new();

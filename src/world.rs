@@ -307,8 +307,12 @@ fn default_substeps() -> usize {
     20
 }
 
+/// The default `abstraction.integration_margin` (state units): it covers the nominal RK4's error
+/// on the shipped arm worlds (at most 2.8e-10) with room to spare.
+pub const DEFAULT_INTEGRATION_MARGIN: f64 = 1e-6;
+
 fn default_margin() -> f64 {
-    1e-6
+    DEFAULT_INTEGRATION_MARGIN
 }
 
 #[derive(Debug, Deserialize, Default)]
