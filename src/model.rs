@@ -97,11 +97,16 @@ impl Dynamics for Vehicle {
         2
     }
 
+    /// With `tan(alpha) = tan(phi)/2`: `cos(alpha + theta)/cos(alpha) = cos(theta) - tan(alpha)
+    /// sin(theta)` and `sin(alpha + theta)/cos(alpha) = sin(theta) + tan(alpha) cos(theta)`, which
+    /// needs two transcendental calls instead of six (the build's hot path).
     fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        let alpha = (u[1].tan() / 2.0).atan();
-        dx[0] = u[0] * (alpha + x[2]).cos() / alpha.cos();
-        dx[1] = u[0] * (alpha + x[2]).sin() / alpha.cos();
-        dx[2] = u[0] * u[1].tan();
+        let tan_phi = u[1].tan();
+        let tan_alpha = tan_phi / 2.0;
+        let (sin_theta, cos_theta) = x[2].sin_cos();
+        dx[0] = u[0] * (cos_theta - tan_alpha * sin_theta);
+        dx[1] = u[0] * (sin_theta + tan_alpha * cos_theta);
+        dx[2] = u[0] * tan_phi;
     }
 
     /// Only `theta` enters the vector field, with `|∂x'/∂theta|, |∂y'/∂theta| <= |v|/cos(alpha)
@@ -280,6 +285,26 @@ mod tests {
         let region = BoxN::new(vec![1.15, 5.45], vec![1.55, 5.85]);
         let excess = metzler_bound_excess(&DcDc::BENCHMARK, &region, &[vec![1.0], vec![2.0]], 300, 4);
         assert!(excess <= 1e-6, "dcdc excess {excess}");
+    }
+
+    #[test]
+    fn vehicle_vector_field_equals_the_textbook_form() {
+        let mut rng = SplitMix64::new(5);
+        let mut dx = [0.0; 3];
+        for _ in 0..1000 {
+            let x = [0.0, 0.0, rng.uniform(-3.5, 3.5)];
+            let u = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+            Vehicle.rhs(&x, &u, &mut dx);
+            let alpha = (u[1].tan() / 2.0).atan();
+            let expected = [
+                u[0] * (alpha + x[2]).cos() / alpha.cos(),
+                u[0] * (alpha + x[2]).sin() / alpha.cos(),
+                u[0] * u[1].tan(),
+            ];
+            for i in 0..3 {
+                assert!((dx[i] - expected[i]).abs() <= 1e-14, "{x:?} {u:?}: {dx:?} vs {expected:?}");
+            }
+        }
     }
 
     #[test]
