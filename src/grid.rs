@@ -124,8 +124,9 @@ impl Refined {
 pub struct CellRange {
     /// First and last grid index per axis.
     pub per_axis: Vec<(usize, usize)>,
-    /// The query box.
-    query: BoxN,
+    /// The query box, kept only when the partition has refined cells (the hot path of an
+    /// unrefined build then allocates nothing for it).
+    query: Option<BoxN>,
 }
 
 /// The partition of X: a product grid with optional zoom-refined cells.
@@ -520,15 +521,16 @@ impl Partition {
             .enumerate()
             .map(|(i, axis)| axis.cells_meeting(b.lo[i], b.hi[i]))
             .collect::<Option<Vec<_>>>()?;
-        Some(CellRange { per_axis, query: b.clone() })
+        let query = (!self.refined.is_empty()).then(|| b.clone());
+        Some(CellRange { per_axis, query })
     }
 
     /// Visits the ids of a cell range in increasing order.
     pub fn for_each_in_range(&self, range: &CellRange, mut visit: impl FnMut(CellId)) {
-        if self.refined.is_empty() {
+        let Some(query) = range.query.as_ref().filter(|_| !self.refined.is_empty()) else {
             for_each_in_product(&range.per_axis, &self.strides, |g| visit(CellId(g as u32)));
             return;
-        }
+        };
         let first_grid = range.per_axis.iter().zip(&self.strides).map(|((a, _), s)| a * s).sum();
         let (mut r, mut shift) = self.locate_grid(first_grid);
         for_each_in_product(&range.per_axis, &self.strides, |g| {
@@ -543,7 +545,7 @@ impl Partition {
                         .axes
                         .iter()
                         .enumerate()
-                        .map(|(i, axis)| axis.cells_meeting(range.query.lo[i], range.query.hi[i]))
+                        .map(|(i, axis)| axis.cells_meeting(query.lo[i], query.hi[i]))
                         .collect::<Option<Vec<_>>>();
                     if let Some(sub) = sub {
                         for_each_in_product(&sub, &refined.strides, |local| {
