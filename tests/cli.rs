@@ -233,13 +233,14 @@ fn bad_refinements_get_clear_errors() {
     assert_world_errors(&cases);
 }
 
-/// The SCOTS v0.2 benchmarks with SCOTS's conventions (BENCHMARKS.md): cells, inputs and
-/// transitions equal SCOTS's on both, and the DC-DC winning domain too. The vehicle's winning
-/// domain has 140 cells more than BENCHMARKS.md's 48,018 (README, *SCOTS benchmarks*); pinned here
-/// as ours. About 40 s in the test profile.
+/// The SCOTS v0.2 benchmarks with SCOTS's conventions (BENCHMARKS.md): cells, inputs,
+/// transitions and winning domains equal SCOTS's on both. The vehicle's 48,158 winning cells are
+/// SCOTS's 48,018 plus the 140 target cells, which SCOTS's `get_size()` leaves out. Integrating
+/// once per class of the invariant coordinates gives the same counts. About a minute in the test
+/// profile.
 #[test]
 fn scots_benchmarks_reproduce_scots_counts() {
-    let out = symbench(&["bench", "--json"]);
+    let out = symbench(&["--threads", "1", "bench", "--json"]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let j = json_of(&out);
     let row = |name: &str, variant: &str| {
@@ -259,9 +260,15 @@ fn scots_benchmarks_reproduce_scots_counts() {
     let vehicle = row("scots-vehicle", "scots");
     assert_eq!((vehicle["cells"].as_u64(), vehicle["inputs"].as_u64()), (Some(91_035), Some(49)));
     assert_eq!(vehicle["transitions"], 35_772_302);
-    assert_eq!(vehicle["transitions_with_obstacle_cells"], 50_509_237);
     assert_eq!(vehicle["winning_cells"], 48_158);
-    assert_eq!(vehicle["equal_to_scots"]["winning_cells"], false);
+    assert_eq!(vehicle["winning_cells_outside_target"], 48_018);
+    assert!(vehicle["equal_to_scots"].as_object().expect("flags").values().all(|v| v == true), "{vehicle}");
+    let invariant = row("scots-vehicle", "scots-invariant");
+    for key in ["transitions", "winning_cells", "winning_cells_outside_target"] {
+        assert_eq!(invariant[key], vehicle[key], "{key}");
+    }
+    assert!(dcdc["store_bytes_per_transition"].as_f64().expect("bytes") < 7.0, "{dcdc}");
+    assert!(vehicle["store_bytes_per_transition"].as_f64().expect("bytes") < 3.55, "{vehicle}");
     // The sound default margin (1e-6) adds transitions on the DC-DC grid (eta = 5e-4), and loses
     // one winning cell; on the vehicle (eta = 0.2) it changes nothing.
     let sound = row("scots-dcdc", "sound");
@@ -395,7 +402,8 @@ fn export_is_complete_and_consistent() {
     let text = std::fs::read_to_string(&file).expect("export written");
     let e: serde_json::Value = serde_json::from_str(&text).expect("export is JSON");
     assert_eq!(e["format"], "symbench-abstraction");
-    assert_eq!(e["version"], 1);
+    assert_eq!(e["version"], 2);
+    assert!(e["checksum"].as_str().is_some_and(|c| c.starts_with("fnv1a64:")));
     assert_eq!(e["tau_secs"], 0.2);
     assert_eq!(e["system"]["name"], "arm");
     assert_eq!(e["system"]["parameters"]["m"], 1.96);
@@ -521,12 +529,21 @@ fn bad_worlds_get_clear_errors() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/world.toml"));
 }
 
+/// The main job: the delayed arm (r = Theta = tau, alpha = 0.2) driven by a delay-aware sound
+/// controller. Golden counts; regenerate with `cargo run --release -- run --plant ode --json`.
 #[test]
 fn run_without_a_world_meets_the_paper_specification() {
     let out = symbench(&["run", "--plant", "ode", "--json"]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let j = json_of(&out);
-    assert_eq!(j["world"], "arm-log-fine");
+    assert_eq!(j["world"], "arm-log-fine-time-delay");
+    assert_eq!(j["abstraction"]["model"], "time-delay");
+    assert_eq!(j["abstraction"]["cells"], GOLDEN_TIME_DELAY_STATES, "the store's nodes are states");
+    assert_eq!(j["abstraction"]["time_delay"]["states"], GOLDEN_TIME_DELAY_STATES);
+    assert_eq!(j["abstraction"]["transitions"], GOLDEN_TIME_DELAY_TRANSITIONS);
+    assert_eq!(j["abstraction"]["time_delay"]["pending_inputs"], 1);
+    assert_eq!(j["abstraction"]["time_delay"]["history_segments"], 1);
+    assert_eq!(j["simulation"]["guarantee_on_plant"], "holds");
     for key in ["cells", "inputs", "transitions", "build_secs"] {
         assert!(j["abstraction"][key].is_number(), "abstraction.{key}");
     }
@@ -549,7 +566,10 @@ fn run_without_a_world_meets_the_paper_specification() {
 #[test]
 fn built_in_world_equals_the_shipped_file() {
     let a = json_of(&symbench(&["run", "--json"]));
-    let b = json_of(&symbench(&["run", arg(&world("arm-log-fine.toml")), "--json"]));
+    let b = json_of(&symbench(&["run", arg(&world("arm-log-fine-time-delay.toml")), "--json"]));
+    assert_eq!(a["simulation"]["plant"], "rapier");
+    assert_eq!(a["simulation"]["guarantee_on_plant"], "conditional");
+    assert_eq!(a["simulation"]["spec_met"], true);
     assert_eq!(a["abstraction"]["transitions"], b["abstraction"]["transitions"]);
     assert_eq!(a["simulation"]["completion_secs"], b["simulation"]["completion_secs"]);
     assert_eq!(a["simulation"]["cells_visited"], b["simulation"]["cells_visited"]);
@@ -692,6 +712,8 @@ fn guarantees_are_never_overstated() {
         ("arm-log-fine-rapier.toml", "rapier", "conditional"),
         ("arm-log-fine-delayed.toml", "ode", "none"),
         ("paper-delay-free-plan.toml", "ode", "none"),
+        // No controller from the initial state: nothing to guarantee, even on the model.
+        ("paper-delay-free.toml", "ode", "none"),
     ];
     for (name, plant, expected) in expectations {
         let j = json_of(&symbench(&["run", arg(&world(name)), "--plant", plant, "--json"]));
@@ -731,5 +753,370 @@ fn assert_world_errors(cases: &[(&str, String, &str)]) {
         assert!(err.contains("bad.toml"), "{what}: message does not name the file: {err}");
         assert!(err.contains(key), "{what}: message does not name {key}: {err}");
         assert!(!err.contains("panicked"), "{what}: {err}");
+    }
+}
+
+/// Golden size of the main job's time-delay model (3721 cells x 25 pending inputs). Regenerate
+/// with `cargo run --release -- abstract worlds/arm-log-fine-time-delay.toml --json`.
+const GOLDEN_TIME_DELAY_STATES: u64 = 93_025;
+const GOLDEN_TIME_DELAY_TRANSITIONS: u64 = 25_037_575;
+
+/// The paper's grid with THEORY.md 9's delays (Theta = 2 tau, r = tau): golden counts of the
+/// sound per-state model, no violation in `check`, no controller for S, and the export is the
+/// documented format. Regenerate with `cargo run --release -- abstract
+/// worlds/paper-time-delay.toml --json`.
+#[test]
+fn paper_time_delay_world_is_sound_and_exported() {
+    let dir = temp_dir("delay-export");
+    let export = dir.join("model.json");
+    let out =
+        symbench(&["abstract", arg(&world("paper-time-delay.toml")), "--json", "--export", arg(&export)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["model"], "time-delay");
+    assert_eq!(j["sound"], true);
+    assert_eq!(j["time_delay"]["states"], 9376);
+    assert_eq!(j["transitions"], 768_150);
+    assert_eq!(j["time_delay"]["history_segments"], 2);
+    assert_eq!(j["time_delay"]["pending_inputs"], 1);
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&export).expect("export")).expect("json");
+    assert_eq!(e["format"], "symbench-delay-abstraction");
+    assert_eq!(e["version"], 2);
+    assert!(e["checksum"].as_str().is_some_and(|c| c.starts_with("fnv1a64:")));
+    assert_eq!(e["states"].as_array().map(Vec::len), Some(9376));
+    let first = &e["states"][e["initial_state"].as_u64().unwrap_or(0) as usize];
+    assert_eq!(first["knots"].as_array().map(Vec::len), Some(3), "K = Theta/tau + 1 knots");
+    assert_eq!(first["pending"].as_array().map(Vec::len), Some(1));
+    let rows = e["transitions"].as_array().expect("rows");
+    assert_eq!(rows.iter().map(|r| r[2].as_array().map_or(0, Vec::len)).sum::<usize>(), 768_150);
+
+    let out = symbench(&["check", arg(&world("paper-time-delay.toml")), "--samples", "2", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stdout));
+    let c = json_of(&out);
+    assert_eq!(c["violations"], 0);
+    assert!(c["simulations"].as_u64().unwrap_or(0) > 10_000);
+
+    let out = symbench(&["synth", arg(&world("paper-time-delay.toml")), "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(json_of(&out)["initial_winning"], false);
+}
+
+/// Eq. (17) as printed is refuted by the checker and never called a guarantee.
+#[test]
+fn paper_eq_17_is_refuted_and_labelled_unsound() {
+    let out = symbench(&["check", arg(&world("paper-time-delay-literal.toml")), "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let j = json_of(&out);
+    assert_eq!(j["sound"], false);
+    assert!(j["violations"].as_u64().unwrap_or(0) > 0, "{j}");
+    let text =
+        String::from_utf8_lossy(&symbench(&["check", arg(&world("paper-time-delay-literal.toml"))]).stdout)
+            .into_owned();
+    assert!(text.contains("UNSOUND"), "{text}");
+}
+
+/// An input delay of two periods: the delay-free controller of the same grid and inputs leaves X
+/// on the delayed ODE, the robust baseline has no controller, the delay-aware one meets S.
+#[test]
+fn delay_aware_controller_meets_what_the_delay_free_one_fails() {
+    let name = "arm-log-fine-input-delay.toml";
+    let free = write_world(
+        "free.toml",
+        &variant(name, "delay_model = \"sound\"\ndelay_segments = \"per-cell\"", ""),
+    );
+    let out = symbench(&["run", arg(&free), "--plant", "ode", "--json"]);
+    let j = json_of(&out);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(j["simulation"]["outcome"], "left_state_set");
+    assert_eq!(j["simulation"]["guarantee_on_plant"], "none");
+    let robust = write_world(
+        "robust.toml",
+        &variant(name, "delay_segments = \"per-cell\"", "delay_segments = \"global\""),
+    );
+    let out = symbench(&["synth", arg(&robust), "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    let out = symbench(&["run", arg(&world(name)), "--plant", "ode", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["simulation"]["outcome"], "met");
+    assert_eq!(j["simulation"]["guarantee_on_plant"], "holds");
+    assert_eq!(j["abstraction"]["time_delay"]["states"], 628_849);
+}
+
+/// The time-delay keys: each bad value exits 2 naming the file and the key.
+#[test]
+fn bad_delay_parameters_get_clear_errors() {
+    let base = "arm-log-fine-time-delay.toml";
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "Theta not a multiple",
+            variant(base, "state_delay_secs = 0.2", "state_delay_secs = 0.3"),
+            "delays.state_delay_secs",
+        ),
+        (
+            "r not a multiple",
+            variant(base, "input_delay_secs = 0.2", "input_delay_secs = 0.05"),
+            "delays.input_delay_secs",
+        ),
+        (
+            "negative r",
+            variant(base, "input_delay_secs = 0.2", "input_delay_secs = -0.2"),
+            "delays.input_delay_secs",
+        ),
+        (
+            "per-cell with two segments",
+            variant(base, "state_delay_secs = 0.2", "state_delay_secs = 0.4"),
+            "abstraction.delay_segments",
+        ),
+        ("unknown rule", variant(base, "delay_model = \"sound\"", "delay_model = \"exact\""), "paper"),
+        (
+            "segments without a model",
+            variant(base, "delay_model = \"sound\"\n", ""),
+            "abstraction.delay_segments",
+        ),
+        (
+            "scalar growth bound",
+            variant(base, "growth_bound = \"metzler\"", "growth_bound = \"scalar\"\nlipschitz = 3.46"),
+            "abstraction.growth_bound",
+        ),
+        (
+            "paper rule without L2",
+            variant(
+                base,
+                "delay_model = \"sound\"\ndelay_segments = \"per-cell\"",
+                "delay_model = \"paper\"",
+            ),
+            "abstraction.lipschitz",
+        ),
+        (
+            "zero level step",
+            variant(
+                base,
+                "delay_segments = \"per-cell\"",
+                "delay_segments = \"per-cell\"\ndelay_level_step = 0.0",
+            ),
+            "abstraction.delay_level_step",
+        ),
+        (
+            "initial input off the alphabet",
+            variant(
+                base,
+                "initial_history = \"constant\"",
+                "initial_history = \"constant\"\ninitial_input = [0.1]",
+            ),
+            "delays.initial_input",
+        ),
+        (
+            "history outside the domain",
+            variant(
+                base,
+                "initial_history = \"constant\"",
+                "initial_history = { times_secs = [-0.2, 0.0], states = [[-0.48, 3.0], [-0.48, 0.0]] }",
+            ),
+            "delays.initial_history",
+        ),
+    ];
+    assert_world_errors(&cases);
+}
+
+/// A model over the memory budget is refused before it is allocated, with exit 2.
+#[test]
+fn time_delay_model_over_the_budget_is_refused() {
+    let text = variant(
+        "arm-log-fine-input-delay.toml",
+        "quantizer = { kind = \"uniform\", eta = 0.4 }",
+        "quantizer = { kind = \"uniform\", eta = 0.1 }",
+    );
+    let path = write_world("huge.toml", &text);
+    let out = symbench(&["abstract", arg(&path), "--memory-budget", "4096"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("exceeds the limit") && err.contains("memory") && err.contains("--memory-budget"),
+        "{err}"
+    );
+}
+
+/// The delay-free abstraction's memory is estimated before it is built, and a world over the
+/// budget is refused (exit 2) with the keys to change; within the budget it builds.
+#[test]
+fn abstraction_over_the_budget_is_refused_before_it_is_built() {
+    let vehicle = world("scots-vehicle.toml");
+    let out = symbench(&["abstract", arg(&vehicle), "--memory-budget", "100"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("estimated memory")
+            && err.contains("state.quantizer")
+            && err.contains("--memory-budget"),
+        "{err}"
+    );
+    let out = symbench(&["abstract", arg(&world("arm-log-fine.toml")), "--memory-budget", "100"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// `compare` runs every variant in the order asked; several `--set` give their product, and the
+/// sweep reproduces the golden counts of each growth bound (THEORY.md 8.2).
+#[test]
+fn compare_sweeps_keys_and_keeps_the_order() {
+    let paper = world("paper-delay-free.toml");
+    let out = symbench(&[
+        "compare",
+        arg(&paper),
+        "--set",
+        "abstraction.growth_bound=metzler,scalar",
+        "--set",
+        "abstraction.lipschitz=3.46",
+        "--plant",
+        "ode",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    let rows = j["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 2);
+    assert_eq!(
+        rows[0]["variant"],
+        "paper-delay-free[abstraction.growth_bound=metzler,abstraction.lipschitz=3.46]"
+    );
+    assert_eq!(rows[0]["transitions"], 1831);
+    assert_eq!(rows[1]["transitions"], 1053);
+    assert_eq!(rows[0]["initial_winning"], false);
+    let zoom = world("paper-zoom-plan.toml");
+    let out = symbench(&["compare", arg(&zoom), arg(&paper), "--plant", "ode", "--csv", "--check"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(lines[0].starts_with("variant,model,quantizer,cells"));
+    assert!(
+        lines[1].starts_with("paper-zoom-plan,delay-free,") && lines[1].contains(",true,met,7.2,"),
+        "{}",
+        lines[1]
+    );
+    assert!(lines[2].starts_with("paper-delay-free,") && lines[2].ends_with(",0"), "{}", lines[2]);
+}
+
+/// `compare --record DIR` writes one recording per variant, named after it.
+#[test]
+fn compare_records_every_variant() {
+    let dir = temp_dir("compare-record");
+    let out = symbench(&[
+        "compare",
+        arg(&world("paper-delay-free-plan.toml")),
+        "--set",
+        "simulation.horizon_secs=2,4",
+        "--plant",
+        "ode",
+        "--record",
+        arg(&dir),
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = json_of(&out)["rows"].as_array().expect("rows").clone();
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "paper-delay-free-plan_simulation.horizon_secs=2_.rrd",
+            "paper-delay-free-plan_simulation.horizon_secs=4_.rrd"
+        ]
+    );
+    for r in rows {
+        let path = std::path::PathBuf::from(r["recording"].as_str().expect("path"));
+        assert!(std::fs::metadata(&path).map(|m| m.len() > 1000).unwrap_or(false), "{path:?}");
+    }
+}
+
+/// A bad `--set` key or value gets the error a world file with it would get; so does an
+/// unknown world.
+#[test]
+fn compare_errors_name_the_key() {
+    let paper = world("paper-delay-free.toml");
+    for (set, key) in [
+        ("state.quantizer.etaa=0.1", "etaa"),
+        ("state.quantizer.eta=1.5", "state.quantizer.eta"),
+        ("abstraction.delay_model=exact", "paper"),
+        ("novalue", "--set"),
+        ("state.axes[3].eta=1", "--set"),
+    ] {
+        let out = symbench(&["compare", arg(&paper), "--set", set]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(key), "{set}: {err}");
+    }
+    let out = symbench(&["compare", "worlds/no-such-world.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such-world.toml"));
+}
+
+/// `run --controller` runs an exported controller without synthesizing, with the same run as a
+/// fresh synthesis; a controller of another world, another version, a truncated or edited file
+/// or another export is an error (exit 2) naming the file, and `verify` says the same.
+#[test]
+fn exported_controllers_run_again_and_mismatches_are_refused() {
+    let dir = temp_dir("reuse");
+    let file = dir.join("c.json");
+    let zoom = world("paper-zoom-plan.toml");
+    let out = symbench(&["synth", arg(&zoom), "--export", arg(&file)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let fresh = json_of(&symbench(&["run", arg(&zoom), "--plant", "ode", "--json"]));
+    let out = symbench(&["run", arg(&zoom), "--plant", "ode", "--json", "--controller", arg(&file)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let reused = json_of(&out);
+    assert_eq!(reused["controller_file"], serde_json::json!(file));
+    for key in ["outcome", "completion_secs", "steps", "cells_visited"] {
+        assert_eq!(reused["simulation"][key], fresh["simulation"][key], "{key}");
+    }
+    let text = std::fs::read_to_string(&file).expect("export");
+    let abstraction_file = dir.join("a.json");
+    let out = symbench(&["abstract", arg(&zoom), "--export", arg(&abstraction_file)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let abstraction = std::fs::read_to_string(&abstraction_file).expect("export");
+    let out = symbench(&["verify", arg(&file), arg(&abstraction_file)]);
+    let listed = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{listed}");
+    assert!(
+        listed.contains("symbench-controller version 2") && listed.contains("symbench-abstraction version 2")
+    );
+    let broken = [
+        ("another world", world("paper-delay-free-plan.toml"), text.clone(), "exported for another world"),
+        ("another version", zoom.clone(), text.replacen("\"version\":2", "\"version\":3", 1), "version 3"),
+        ("truncated", zoom.clone(), text[..text.len() / 3].to_string(), "truncated"),
+        (
+            "edited",
+            zoom.clone(),
+            text.replacen("\"steps_to_go\":1", "\"steps_to_go\":0", 1),
+            "does not match its checksum",
+        ),
+        ("not an export", zoom.clone(), "{\"format\": \"x\"}".to_string(), "not one of symbench's exports"),
+        ("not a controller", zoom.clone(), abstraction.clone(), "not a symbench-controller export"),
+    ];
+    for (what, w, content, message) in broken {
+        let bad = dir.join("bad.json");
+        std::fs::write(&bad, content).expect("write");
+        let out = symbench(&["run", arg(&w), "--plant", "ode", "--controller", arg(&bad)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains(message) && err.contains("bad.json"), "{what}: {err}");
+        if what != "another world" && what != "not a controller" {
+            let out = symbench(&["verify", "--json", arg(&file), arg(&bad)]);
+            assert_eq!(out.status.code(), Some(2), "{what}");
+            let rows = json_of(&out);
+            assert_eq!(
+                (rows["files"][0]["ok"].as_bool(), rows["files"][1]["ok"].as_bool()),
+                (Some(true), Some(false))
+            );
+            assert!(
+                rows["files"][1]["error"].as_str().is_some_and(|e| e.contains(message)),
+                "{what}: {rows}"
+            );
+        }
     }
 }

@@ -6,12 +6,12 @@ mod common;
 use proptest::prelude::*;
 use symbench::abstraction::{Abstraction, InputId, Overapproximation};
 use symbench::check::{CheckParams, check, related_cells};
-use symbench::controller::Controller;
-use symbench::grid::{CellId, GridCell, ZoomRefinement};
 use symbench::math::{BoxN, Rk4, SplitMix64};
 use symbench::plant::OdePlant;
-use symbench::sim::{self, EventKind, Loop, SimParams};
-use symbench::synth;
+use symbench::sim::{self, EventKind, Loop, SimParams, Tracking};
+use symbench::space::grid::{CellId, GridCell, ZoomRefinement};
+use symbench::synthesis::controller::Controller;
+use symbench::synthesis::games;
 use symbench::world::World;
 
 fn load(name: &str) -> World {
@@ -90,7 +90,7 @@ proptest! {
             let related = related_cells(&world.partition, &y);
             prop_assert!(!related.is_empty(), "x = {:?} left the domain to {:?}", x, y);
             for s in related {
-                prop_assert!(listed.contains(&s), "x = {:?} -> {:?} in unlisted cell {:?}", x, y, s);
+                prop_assert!(listed.contains(s), "x = {:?} -> {:?} in unlisted cell {:?}", x, y, s);
             }
         }
     }
@@ -175,7 +175,8 @@ fn synthesized(name: &str) -> (World, Abstraction, Controller) {
     let world = load(name);
     let abstraction = build_with_threads(&world, 2);
     let spec = world.spec.as_ref().expect("spec");
-    let controller = Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis);
+    let controller =
+        Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis).expect("synthesis runs");
     (world, abstraction, controller)
 }
 
@@ -189,7 +190,9 @@ fn safety_winning_sets_are_closed() {
     let paper_abstraction = build_with_threads(&paper, 2);
     let all_safe = vec![true; paper.partition.n_cells()];
     assert_eq!(
-        symbench::spec::count(&synth::safety(&paper_abstraction, &all_safe)),
+        symbench::synthesis::spec::count(
+            &games::safety(&paper_abstraction, &all_safe).expect("synthesis runs")
+        ),
         GOLDEN_PAPER_SAFETY_WINNING
     );
     for name in ["arm-uniform-fine.toml", "arm-log-fine.toml"] {
@@ -198,18 +201,18 @@ fn safety_winning_sets_are_closed() {
         // X without the cells right of x1 = 0.6, where the arm is pushed against gravity.
         let safe: Vec<bool> =
             world.partition.cell_ids().map(|c| world.partition.cell(c).hi[0] <= 0.6).collect();
-        let winning = synth::safety(&abstraction, &safe);
+        let winning = games::safety(&abstraction, &safe).expect("synthesis runs");
         assert!(winning.iter().any(|w| *w), "{name}");
         for cell in world.partition.cell_ids() {
             if winning[cell.index()] {
                 assert!(safe[cell.index()]);
                 assert!(
-                    !synth::safe_inputs(&abstraction, &winning, cell).is_empty(),
+                    !games::safe_inputs(&abstraction, &winning, cell).is_empty(),
                     "{name}: cell {cell:?}"
                 );
             } else if safe[cell.index()] {
                 // Maximality: a losing safe cell has no input keeping it inside the winning set.
-                assert!(synth::safe_inputs(&abstraction, &winning, cell).is_empty(), "{name}: cell {cell:?}");
+                assert!(games::safe_inputs(&abstraction, &winning, cell).is_empty(), "{name}: cell {cell:?}");
             }
         }
     }
@@ -242,6 +245,18 @@ fn controller_moves_strictly_decrease_the_worst_case_value() {
     }
 }
 
+/// The closed loop of a delay-free world's controller, tracking cells.
+fn cells_loop<'a>(world: &'a World, abstraction: &'a Abstraction, controller: &'a Controller) -> Loop<'a> {
+    Loop {
+        partition: &world.partition,
+        state_set: &world.state_set,
+        abstraction,
+        inputs: &world.inputs,
+        controller,
+        tracking: Tracking::Cells,
+    }
+}
+
 /// The closed loop on the ODE plant keeps every sampled state in X and meets the specification.
 #[test]
 fn closed_loop_stays_in_the_state_set() {
@@ -250,15 +265,8 @@ fn closed_loop_stays_in_the_state_set() {
         let spec = world.spec.as_ref().expect("spec");
         let mut plant = OdePlant::new(world.system.dynamics(), &spec.initial_state, world.simulation.dt_secs)
             .expect("plant");
-        let parts = Loop {
-            partition: &world.partition,
-            state_set: &world.state_set,
-            abstraction: &abstraction,
-            inputs: &world.inputs,
-            controller: &controller,
-        };
-        let params =
-            SimParams { tau_secs: world.abstraction.tau_secs, horizon_secs: world.simulation.horizon_secs };
+        let parts = cells_loop(&world, &abstraction, &controller);
+        let params = SimParams::new(world.abstraction.tau_secs, world.simulation.horizon_secs);
         let trace = sim::run(&parts, &mut plant, &params).expect("runs");
         assert!(trace.spec_met(), "{name}: {:?}", trace.outcome);
         assert!(trace.steps.iter().all(|s| world.state_set.contains(&s.x)), "{name}");
@@ -272,7 +280,46 @@ fn closed_loop_stays_in_the_state_set() {
         assert_eq!(reached, 12, "{name}");
         // Deterministic across thread counts: the same controller from a one-thread build.
         let one = build_with_threads(&world, 1);
-        let c1 = Controller::synthesize(&one, &spec.rounded, spec.synthesis);
+        let c1 = Controller::synthesize(&one, &spec.rounded, spec.synthesis).expect("synthesis runs");
         assert_eq!(c1.stages, controller.stages, "{name}");
     }
+}
+
+/// Beyond its limits a trace thins its instants and physics steps evenly and caps its events,
+/// while the counts stay exact: the same run with tiny limits has the same outcome, steps,
+/// waypoints and cells visited, and keeps the first and the last instant.
+#[test]
+fn thinned_trace_keeps_exact_counts() {
+    let (world, abstraction, controller) = synthesized("arm-uniform-fine.toml");
+    let spec = world.spec.as_ref().expect("spec");
+    let run = |limits| {
+        let mut plant = OdePlant::new(world.system.dynamics(), &spec.initial_state, world.simulation.dt_secs)
+            .expect("plant");
+        let parts = cells_loop(&world, &abstraction, &controller);
+        let params =
+            SimParams { limits, ..SimParams::new(world.abstraction.tau_secs, world.simulation.horizon_secs) };
+        sim::run(&parts, &mut plant, &params).expect("runs")
+    };
+    let full = run(sim::Limits::default());
+    let thin = run(sim::Limits { steps: 8, samples: 300, events: 4 });
+    assert_eq!(full.step_stride, 1);
+    assert_eq!(full.steps.len(), full.n_steps);
+    assert!(
+        thin.steps.len() <= 9 && thin.samples.len() <= 301,
+        "{} {}",
+        thin.steps.len(),
+        thin.samples.len()
+    );
+    assert!(thin.step_stride > 1 && thin.sample_stride > 1);
+    assert_eq!(thin.steps.first().map(|s| s.k), Some(0));
+    assert_eq!(thin.steps.last().map(|s| s.k), full.steps.last().map(|s| s.k), "the last instant is kept");
+    assert_eq!(thin.samples.last(), full.samples.last());
+    assert_eq!((thin.n_steps, thin.n_samples), (full.n_steps, full.n_samples));
+    assert_eq!((thin.outcome, thin.completion_secs), (full.outcome, full.completion_secs));
+    assert_eq!(thin.waypoints_reached, 12);
+    assert_eq!(thin.cells_visited(), full.cells_visited());
+    assert_eq!(thin.max_input_difference, full.max_input_difference);
+    assert_eq!(thin.events.len(), 5, "four events and the stop");
+    assert!(thin.events_dropped > 0);
+    assert!(matches!(thin.events.last().map(|e| &e.kind), Some(EventKind::Stopped { .. })));
 }

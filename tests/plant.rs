@@ -5,9 +5,9 @@
 mod common;
 
 use common::{arg, json_of, symbench, variant, world, write_world};
-use symbench::arm::{ArmPhysics, RapierArm, arm_plant};
 use symbench::math::Rk4;
 use symbench::model::{Arm, Dynamics};
+use symbench::plant::rapier::{ArmPhysics, RapierArm, arm_plant};
 use symbench::plant::{Delays, InitialHistory, Plant, PlantKind, PlantSample};
 
 const DT_SECS: f64 = 0.001;
@@ -142,6 +142,9 @@ fn delayed_term_changes_both_plants_alike() {
     }
 }
 
+/// The main job runs the delayed arm (r = Theta = 0.2 s, alpha = 0.2) on Rapier with a
+/// delay-aware controller: the applied input lags the commanded one, and the guarantee is
+/// conditional on the disturbance bound covering the measured mismatch.
 #[test]
 fn default_run_is_on_the_rapier_arm_and_meets_the_specification() {
     let out = symbench(&["run", "--json"]);
@@ -151,8 +154,13 @@ fn default_run_is_on_the_rapier_arm_and_meets_the_specification() {
     assert_eq!(sim["plant"], "rapier");
     assert_eq!(sim["outcome"], "met");
     assert_eq!(sim["waypoints_reached"], 12);
-    assert_eq!(sim["max_input_difference"], 0.0);
-    assert_eq!(sim["delays"]["input_delay_secs"], 0.0);
+    assert_eq!(sim["guarantee_on_plant"], "conditional");
+    assert!(sim["max_input_difference"].as_f64().unwrap_or(0.0) > 0.0, "the input delay shows");
+    assert_eq!(sim["delays"]["input_delay_secs"], 0.2);
+    assert_eq!(sim["delays"]["delayed_gain"], 0.2);
+    assert_eq!(sim["delays"]["state_delay_secs"], 0.2);
+    let out = symbench(&["plant-check", arg(&world("arm-log-fine-time-delay.toml")), "--cells", "50"]);
+    assert_eq!(out.status.code(), Some(0), "w covers the Rapier arm's mismatch with these delays");
     let text = String::from_utf8_lossy(&symbench(&["run"]).stdout).to_string();
     assert!(text.contains("plant        rapier (uniform rod L = 7.508 m"), "{text}");
 }

@@ -185,6 +185,27 @@ fn default_world_recording_on_the_rapier_arm() {
     assert_eq!(names, vec!["run.rrd".to_string()]);
 }
 
+/// A run of the time-delay model shows what the controller's state holds: at every instant the
+/// band of the older knot and the sampled states at the knots, and the pending input.
+#[test]
+fn time_delay_recording_shows_knots_and_pending_inputs() {
+    let (j, path) = run_recorded(&world("arm-log-fine-time-delay.toml"), "ode", "delay");
+    assert_eq!(j["simulation"]["spec_met"], true);
+    let c = read(&path);
+    let instants = j["simulation"]["steps"].as_u64().expect("steps") as usize + 1;
+    // One older knot (Theta = tau): one band per instant.
+    assert_eq!(c.boxes["/state_space/plane/knots/bands"], instants);
+    assert_eq!(c.rows["/state_space/plane/knots/samples"], instants);
+    assert_eq!(c.rows["/state_space/plane/knots/spline"], instants);
+    assert!(c.on_step.contains("/signals/controller/pending/1"));
+    assert_eq!(c.rows["/signals/controller/pending/1"], instants + 1, "one per instant and the styling");
+    assert!(c.labels["/state_space/plane/knots/bands"].iter().all(|l| l == "knot t - 1 tau"));
+    assert!(c.text_rows.iter().any(|t| t.contains("delay-aware sound controller")), "legend");
+    assert!(c.text_rows.iter().any(|t| t.contains("time-delay model relates states")), "graph note");
+    assert_eq!(c.boxes["/state_space/plane/partition"], 3721);
+    assert_eq!(c.rows.get("/state_space/plane/controller").copied().unwrap_or(0) / 2, 12);
+}
+
 #[test]
 fn unwritable_recording_path_fails_before_any_work() {
     let dir = temp_dir("unwritable");
@@ -210,10 +231,10 @@ fn no_record_writes_nothing() {
 #[test]
 fn partitions_above_the_limit_are_summarised_not_drawn() {
     use symbench::abstraction::{Abstraction, Overapproximation};
-    use symbench::controller::Controller;
     use symbench::plant::PlantKind;
     use symbench::record::{RecordingInput, record};
-    use symbench::sim::{Loop, SimParams};
+    use symbench::sim::{Loop, SimParams, Tracking};
+    use symbench::synthesis::controller::Controller;
     use symbench::world::World;
 
     let world = World::load(&world("paper-delay-free-plan.toml")).expect("world");
@@ -222,7 +243,8 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
             .expect("valid");
     let abstraction = Abstraction::build(&over).expect("builds");
     let spec = world.spec.as_ref().expect("spec");
-    let controller = Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis);
+    let controller =
+        Controller::synthesize(&abstraction, &spec.rounded, spec.synthesis).expect("synthesis runs");
     let mut plant = world.plant(PlantKind::Ode).expect("plant");
     let parts = Loop {
         partition: &world.partition,
@@ -230,8 +252,9 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
         abstraction: &abstraction,
         inputs: &world.inputs,
         controller: &controller,
+        tracking: Tracking::Cells,
     };
-    let params = SimParams { tau_secs: world.abstraction.tau_secs, horizon_secs: 2.0 };
+    let params = SimParams::new(world.abstraction.tau_secs, 2.0);
     let trace = symbench::sim::run(&parts, plant.as_mut(), &params).expect("runs");
     let path = temp_dir("limit").join("limited.rrd");
     let input = RecordingInput {
@@ -245,6 +268,8 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
         arm_length_m: 1.0,
         max_cells_drawn: 10,
         guarantee_on_plant: "none: a plan",
+        time_delay: None,
+        recording_id: None,
     };
     let stats = record(&path, &input).expect("records");
     assert_eq!(stats.cells_drawn, 0);

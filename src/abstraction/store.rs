@@ -1,0 +1,659 @@
+//! The transition relation: posts per (cell, input) pair (for the controller and exports), held
+//! as boxes of grid cells where the partition is a product grid ([`Post`]) and as lists
+//! otherwise, and delta-varint pre lists per successor cell (for the worklist fixed points,
+//! [`PreLists`]), built in parallel from the over-approximation. Sees cells and inputs; knows nothing
+//! about specifications.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::abstraction::inputs::InputId;
+use crate::abstraction::invariance::ClassMotions;
+use crate::abstraction::overapprox::{Overapproximation, Successors};
+use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
+use crate::abstraction::pre_lists::{self, PreLists, Transitions};
+use crate::error::{Error, Result};
+use crate::math::{BoxN, Rk4};
+use crate::space::grid::{Cell, CellId, Partition};
+
+/// The largest number of (cell, input) pairs an abstraction may have: about 30 bytes of row
+/// pointers and counters per pair, so 2^28 pairs stay within the memory of a 24 GB machine even
+/// before any transition is stored. (SCOTS's vehicle benchmark has 4.5 million.)
+pub const MAX_PAIRS: u128 = 1 << 28;
+
+/// Fails if `n_cells × n_inputs` pairs exceed [`MAX_PAIRS`].
+pub fn check_pairs(n_cells: usize, n_inputs: usize) -> Result<()> {
+    let n_pairs = (n_cells as u128) * (n_inputs as u128);
+    if n_pairs > MAX_PAIRS {
+        return Err(Error::TooLarge {
+            what: "the (cell, input) pairs".into(),
+            count: n_pairs,
+            limit: MAX_PAIRS,
+        });
+    }
+    Ok(())
+}
+
+/// Bytes per (cell, input) pair at the build's peak, rows and store side by side: the box or row
+/// pointer and the nominal successor, twice.
+const BYTES_PER_PAIR: f64 = 24.0;
+/// Bytes per transition at the peak: a varint pre entry (at most 5 bytes, 1-2 typically) with
+/// box posts; with lists also the rows' list and the post list (4 bytes each).
+const BYTES_PER_TRANSITION_BOXES: f64 = 3.0;
+const BYTES_PER_TRANSITION_LISTS: f64 = 12.0;
+/// Whether a build on the partition stores its posts as boxes: a product grid (no zoom cells) of
+/// at most [`MAX_BOX_DIM`] axes.
+fn stores_boxes(partition: &Partition) -> bool {
+    partition.refined().is_empty() && partition.dim() <= MAX_BOX_DIM
+}
+
+/// Cells whose successors are counted to estimate the mean before the build.
+const ESTIMATE_CELLS: usize = 64;
+
+/// Refuses a build whose estimated memory exceeds the budget: the mean successor count is
+/// measured on up to 64 evenly spaced cells under every input, before anything is allocated.
+fn check_budget(over: &Overapproximation<'_>) -> Result<()> {
+    let partition = over.partition();
+    let (n_cells, n_inputs) = (partition.n_cells(), over.inputs().n_inputs());
+    let stride = n_cells.div_ceil(ESTIMATE_CELLS).max(1);
+    let mut rk4 = Rk4::new(partition.dim());
+    let (mut pairs, mut succs) = (0usize, 0usize);
+    for c in (0..n_cells).step_by(stride) {
+        let cell = partition.cell(CellId(c as u32));
+        for input in over.inputs().input_ids() {
+            pairs += 1;
+            if let Successors::Cells(range) = over.successors(&over.reach_box(&cell, input, &mut rk4)?) {
+                partition.for_each_in_range(&range, |_| succs += 1);
+            }
+        }
+    }
+    let mean = succs as f64 / pairs.max(1) as f64;
+    let n_pairs = (n_cells * n_inputs) as f64;
+    let per_transition =
+        if stores_boxes(partition) { BYTES_PER_TRANSITION_BOXES } else { BYTES_PER_TRANSITION_LISTS };
+    let bytes = n_pairs * (BYTES_PER_PAIR + mean * per_transition);
+    let budget = crate::budget::bytes();
+    if bytes > budget as f64 {
+        return Err(Error::TooLarge {
+            what: format!(
+                "the abstraction's estimated memory ({n_cells} cells x {n_inputs} inputs x {mean:.1} successors; coarsen state.quantizer or input.quantizer, or raise --memory-budget; bytes)"
+            ),
+            count: bytes as u128,
+            limit: u128::from(budget),
+        });
+    }
+    Ok(())
+}
+
+/// The successors of a run of cells under every input, before storage: as boxes (`firsts`,
+/// `extents`) or, when the partition has zoom cells or a box is too wide, as lists.
+struct Row {
+    /// Successor count per input (lists).
+    counts: Vec<u32>,
+    /// The successors, concatenated in input order, each list ascending (lists).
+    succs: Vec<CellId>,
+    /// Per input, the lowest cell of the successor box (boxes).
+    firsts: Vec<u32>,
+    /// Per input, the box's extent per axis; zeros for an inadmissible input (boxes).
+    extents: Vec<u8>,
+    /// The nominal successor's cell per input, [`NO_CELL`] if none.
+    nominal: Vec<u32>,
+    /// A box had more than 255 cells along an axis: the build is redone with lists.
+    too_wide: bool,
+}
+
+/// The nominal successor of an inadmissible pair.
+const NO_CELL: u32 = u32::MAX;
+
+impl Row {
+    /// Room for `n_pairs` (cell, input) pairs.
+    fn with_capacity(n_pairs: usize, dim: usize, boxes: bool) -> Self {
+        let (lists, boxes) = (if boxes { 0 } else { n_pairs }, if boxes { n_pairs } else { 0 });
+        Row {
+            counts: Vec::with_capacity(lists),
+            succs: Vec::new(),
+            firsts: Vec::with_capacity(boxes),
+            extents: Vec::with_capacity(boxes * dim),
+            nominal: Vec::with_capacity(n_pairs),
+            too_wide: false,
+        }
+    }
+
+    fn push_inadmissible(&mut self, dim: usize, boxes: bool) {
+        if boxes {
+            self.firsts.push(0);
+            self.extents.extend(std::iter::repeat_n(0, dim));
+        } else {
+            self.counts.push(0);
+        }
+        self.nominal.push(NO_CELL);
+    }
+
+    /// Appends the successor list of one more input (in input order).
+    fn push_list(&mut self, over: &Overapproximation<'_>, reach: &BoxN) {
+        let partition = over.partition();
+        let Successors::Cells(range) = over.successors(reach) else {
+            return self.push_inadmissible(partition.dim(), false);
+        };
+        let before = self.succs.len();
+        partition.for_each_in_range(&range, |id| self.succs.push(id));
+        self.counts.push((self.succs.len() - before) as u32);
+        self.nominal.push(partition.cell_of(&reach.centre()).map_or(NO_CELL, |c| c.0));
+    }
+
+    /// Appends the successor box of the reach box `[lo, hi]` (in input order), allocating nothing.
+    fn push_grid_box(&mut self, over: &Overapproximation<'_>, lo: &[f64], hi: &[f64]) {
+        let partition = over.partition();
+        let dim = lo.len();
+        let mut range = [(0usize, 0usize); MAX_BOX_DIM];
+        if !over.successor_grid_box(lo, hi, &mut range[..dim]) {
+            return self.push_inadmissible(dim, true);
+        }
+        let strides = partition.strides();
+        self.firsts.push((0..dim).map(|i| range[i].0 * strides[i]).sum::<usize>() as u32);
+        for (lo, hi) in &range[..dim] {
+            let extent = hi - lo + 1;
+            self.too_wide |= extent > usize::from(u8::MAX);
+            self.extents.push(extent.min(usize::from(u8::MAX)) as u8);
+        }
+        let mut centre = [0.0f64; MAX_BOX_DIM];
+        for i in 0..dim {
+            centre[i] = 0.5 * (lo[i] + hi[i]);
+        }
+        self.nominal.push(partition.cell_of(&centre[..dim]).map_or(NO_CELL, |c| c.0));
+    }
+}
+
+/// Appends the successors of one cell under every input to `row`: each reach box from the
+/// cell's own integration, or from its class's motion when coordinates are invariant.
+fn build_row(
+    over: &Overapproximation<'_>,
+    classes: Option<&ClassMotions>,
+    cell: &Cell,
+    rk4: &mut Rk4,
+    row: &mut Row,
+    boxes: bool,
+) -> Result<()> {
+    let dim = over.partition().dim();
+    let translated = classes.map(|classes| (classes, classes.class_of(cell.id), over.nominal_start(cell)));
+    let (mut lo, mut hi) = ([0.0f64; MAX_BOX_DIM], [0.0f64; MAX_BOX_DIM]);
+    for input in over.inputs().input_ids() {
+        match (&translated, boxes) {
+            (Some((classes, class, start)), true) => {
+                let (displacement, radius) = classes.motion(*class, input);
+                for i in 0..dim {
+                    let centre = start[i] + displacement[i];
+                    (lo[i], hi[i]) = (centre - radius[i], centre + radius[i]);
+                }
+                row.push_grid_box(over, &lo[..dim], &hi[..dim]);
+            }
+            (Some((classes, class, start)), false) => {
+                let (displacement, radius) = classes.motion(*class, input);
+                let centre: Vec<f64> = start.iter().zip(displacement).map(|(s, d)| s + d).collect();
+                row.push_list(over, &BoxN::around(&centre, radius));
+            }
+            (None, true) => {
+                over.reach_bounds(cell, input, rk4, &mut lo[..dim], &mut hi[..dim])?;
+                row.push_grid_box(over, &lo[..dim], &hi[..dim]);
+            }
+            (None, false) => row.push_list(over, &over.reach_box(cell, input, rk4)?),
+        }
+    }
+    Ok(())
+}
+
+/// Figures of one abstraction build.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct AbstractionStats {
+    /// Number of cells.
+    pub cells: usize,
+    /// Number of inputs.
+    pub inputs: usize,
+    /// Number of transitions (cell, input, successor).
+    pub transitions: usize,
+    /// Pairs (cell, input) with at least one successor.
+    pub admissible_pairs: usize,
+    /// Admissible pairs whose successors include the cell itself.
+    pub self_loops: usize,
+    /// Wall-clock seconds of the build.
+    pub build_secs: f64,
+    /// Worker threads used.
+    pub threads: usize,
+    /// Pairs (cell, input) processed per second.
+    pub pairs_per_sec: f64,
+    /// Bytes held by the transition store (posts, pre lists with their pointers, and each pair's
+    /// nominal successor).
+    pub store_bytes: usize,
+}
+
+/// The post lists: explicit, or boxes of a product grid.
+#[derive(Debug, Clone, PartialEq)]
+enum Posts {
+    /// Row pointers per pair `node * n_inputs + input` and the successors, ascending per row.
+    Lists { ptr: Vec<usize>, cells: Vec<CellId> },
+    /// Per pair the lowest cell of its box and `dim` extents (zeros: inadmissible).
+    Boxes { firsts: Vec<u32>, extents: Vec<u8>, strides: Vec<u32>, shape: Vec<u32> },
+}
+
+impl Posts {
+    fn bytes(&self) -> usize {
+        match self {
+            Posts::Lists { ptr, cells } => ptr.len() * size_of::<usize>() + cells.len() * size_of::<CellId>(),
+            Posts::Boxes { firsts, extents, .. } => firsts.len() * size_of::<u32>() + extents.len(),
+        }
+    }
+
+    fn post(&self, pair: usize) -> Post<'_> {
+        match self {
+            Posts::Lists { ptr, cells } => Post::List(&cells[ptr[pair]..ptr[pair + 1]]),
+            Posts::Boxes { firsts, extents, strides, shape } => {
+                let dim = strides.len();
+                let extents = &extents[pair * dim..(pair + 1) * dim];
+                if extents[0] == 0 {
+                    return Post::EMPTY;
+                }
+                Post::Box(GridBox { first: firsts[pair], extents, strides, shape })
+            }
+        }
+    }
+
+    /// Slabs of successor cells for encoding the pre lists: whole slices of the first axis for
+    /// boxes (one pass over the boxes each), one slab for lists.
+    fn slabs(&self, n_cells: usize) -> Vec<std::ops::Range<usize>> {
+        match self {
+            Posts::Lists { .. } => pre_lists::slabs(n_cells, n_cells.max(1), 1),
+            Posts::Boxes { strides, .. } => {
+                pre_lists::slabs(n_cells, strides[0] as usize, 4 * rayon::current_num_threads())
+            }
+        }
+    }
+}
+
+/// The posts with, per slab of successors, the range of pairs whose box can reach it (boxes lie
+/// near their cell, so each slab scans a few of the pairs rather than all).
+struct SlabbedPosts<'a> {
+    posts: &'a Posts,
+    /// Per slab: its first successor and the range of pairs to scan.
+    pair_ranges: Vec<(usize, std::ops::Range<usize>)>,
+}
+
+impl<'a> SlabbedPosts<'a> {
+    fn new(posts: &'a Posts, slabs: &[std::ops::Range<usize>]) -> Self {
+        let (firsts, extents, strides) = match posts {
+            Posts::Lists { ptr, .. } => {
+                let pair_ranges = slabs.iter().map(|s| (s.start, 0..ptr.len() - 1)).collect();
+                return SlabbedPosts { posts, pair_ranges };
+            }
+            Posts::Boxes { firsts, extents, strides, .. } => (firsts, extents, strides),
+        };
+        let (dim, stride0) = (strides.len(), strides[0] as usize);
+        let mut ranges = vec![(usize::MAX, 0usize); slabs.len()];
+        for (pair, first) in firsts.iter().enumerate() {
+            let ext0 = usize::from(extents[pair * dim]);
+            if ext0 == 0 {
+                continue;
+            }
+            let (lo, hi) = (*first as usize, (*first as usize / stride0 + ext0) * stride0);
+            let from = slabs.partition_point(|s| s.end <= lo);
+            for s in (from..slabs.len()).take_while(|s| slabs[*s].start < hi) {
+                ranges[s] = (ranges[s].0.min(pair), ranges[s].1.max(pair + 1));
+            }
+        }
+        let pair_ranges = slabs.iter().zip(ranges).map(|(s, (a, b))| (s.start, a.min(b)..b)).collect();
+        SlabbedPosts { posts, pair_ranges }
+    }
+}
+
+impl Transitions for SlabbedPosts<'_> {
+    #[inline(always)]
+    fn visit(&self, successors: std::ops::Range<usize>, f: impl FnMut(u32, usize)) {
+        let at = self.pair_ranges.partition_point(|(start, _)| *start < successors.start);
+        let pairs = self.pair_ranges.get(at).map_or(0..0, |(_, r)| r.clone());
+        self.posts.visit(successors, pairs, f);
+    }
+}
+
+impl Posts {
+    /// Calls `f(pair, successor)` for the transitions of `pairs` into `successors`, ascending.
+    #[inline(always)]
+    fn visit(
+        &self,
+        successors: std::ops::Range<usize>,
+        pairs: std::ops::Range<usize>,
+        mut f: impl FnMut(u32, usize),
+    ) {
+        match self {
+            Posts::Lists { ptr, cells } => {
+                for pair in pairs {
+                    for s in &cells[ptr[pair]..ptr[pair + 1]] {
+                        if successors.contains(&s.index()) {
+                            f(pair as u32, s.index());
+                        }
+                    }
+                }
+            }
+            Posts::Boxes { firsts, extents, strides, .. } => {
+                let (dim, stride0) = (strides.len(), strides[0] as usize);
+                let (slab_lo, slab_hi) = (successors.start / stride0, successors.end.div_ceil(stride0));
+                for pair in pairs {
+                    let first = &firsts[pair];
+                    let ext = &extents[pair * dim..(pair + 1) * dim];
+                    let lo0 = *first as usize / stride0;
+                    let (from, to) = (lo0.max(slab_lo), (lo0 + usize::from(ext[0])).min(slab_hi));
+                    if from >= to {
+                        continue;
+                    }
+                    let mut clipped = [0u8; MAX_BOX_DIM];
+                    clipped[..dim].copy_from_slice(ext);
+                    clipped[0] = (to - from) as u8;
+                    let start = *first as usize + (from - lo0) * stride0;
+                    for_each_in_box(start, &clipped[..dim], strides, |s| f(pair as u32, s));
+                }
+            }
+        }
+    }
+}
+
+/// Visits the grid indices of a box in ascending order, the last axis (stride 1) in a plain loop.
+#[inline(always)]
+fn for_each_in_box(first: usize, extents: &[u8], strides: &[u32], mut f: impl FnMut(usize)) {
+    let last = extents.len() - 1;
+    let mut offsets = [0u8; MAX_BOX_DIM];
+    loop {
+        let base = first + (0..last).map(|i| usize::from(offsets[i]) * strides[i] as usize).sum::<usize>();
+        for k in 0..usize::from(extents[last]) {
+            f(base + k);
+        }
+        let mut axis = last;
+        loop {
+            if axis == 0 {
+                return;
+            }
+            axis -= 1;
+            if offsets[axis] + 1 < extents[axis] {
+                offsets[axis] += 1;
+                break;
+            }
+            offsets[axis] = 0;
+        }
+    }
+}
+
+/// The transition relation: post lists per pair (for the controller and exports) and pre lists
+/// per successor (for the worklist fixed points).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Abstraction {
+    n_cells: usize,
+    n_inputs: usize,
+    posts: Posts,
+    pre: PreLists,
+    /// Per pair, the cell of the nominal successor x(tau, s, u) (the reach box's centre);
+    /// [`NO_CELL`] for inadmissible pairs and hand-built abstractions.
+    nominal: Vec<u32>,
+    stats: AbstractionStats,
+}
+
+impl Abstraction {
+    /// Builds the transition relation for every (cell, input) pair in parallel. The result does not
+    /// depend on the number of threads.
+    pub fn build(over: &Overapproximation<'_>) -> Result<Self> {
+        Abstraction::build_except(over, &[])
+    }
+
+    /// [`Abstraction::build`], except that the cells with `skip[c]` get no transitions (SCOTS's
+    /// `avoid`); an empty `skip` skips none. With invariant coordinates the nominal motions come
+    /// from [`ClassMotions`], one integration per class and input. On a partition without zoom
+    /// cells the posts are stored as boxes.
+    pub fn build_except(over: &Overapproximation<'_>, skip: &[bool]) -> Result<Self> {
+        let start = Instant::now();
+        let partition = over.partition();
+        let (n_cells, n_inputs) = (partition.n_cells(), over.inputs().n_inputs());
+        check_pairs(n_cells, n_inputs)?;
+        check_budget(over)?;
+        let invariant = &over.params().invariant_coordinates;
+        let classes = if invariant.is_empty() { None } else { Some(ClassMotions::new(over, invariant)?) };
+        let boxes = stores_boxes(partition);
+        let mut rows = build_rows(over, classes.as_ref(), skip, boxes)?;
+        if boxes && rows.iter().any(|r| r.too_wide) {
+            rows = build_rows(over, classes.as_ref(), skip, false)?;
+        }
+        let mut abstraction = if boxes && !rows.is_empty() && rows[0].counts.is_empty() {
+            Abstraction::from_box_rows(partition, n_inputs, rows)
+        } else {
+            Abstraction::from_rows(n_cells, n_inputs, rows)
+        };
+        let build_secs = start.elapsed().as_secs_f64();
+        abstraction.stats.build_secs = build_secs;
+        abstraction.stats.pairs_per_sec = (n_cells * n_inputs) as f64 / build_secs.max(1e-12);
+        Ok(abstraction)
+    }
+
+    /// An abstraction from explicit transitions `(cell, input, successors)`, for hand-built examples
+    /// and tests. Pairs not listed are inadmissible; successor lists are sorted and deduplicated.
+    /// Fails if an id is out of range.
+    pub fn from_transitions(
+        n_cells: usize,
+        n_inputs: usize,
+        transitions: &[(u32, u32, Vec<u32>)],
+    ) -> Result<Self> {
+        let mut per_pair: Vec<Vec<CellId>> = vec![Vec::new(); n_cells * n_inputs];
+        for (cell, input, succs) in transitions {
+            let (c, u) = (*cell as usize, *input as usize);
+            if c >= n_cells || u >= n_inputs || succs.iter().any(|s| *s as usize >= n_cells) {
+                return Err(Error::invalid(
+                    "transitions",
+                    format!("({cell}, {input}, {succs:?}) has an id out of range"),
+                ));
+            }
+            let row = &mut per_pair[c * n_inputs + u];
+            row.extend(succs.iter().map(|s| CellId(*s)));
+            row.sort_unstable();
+            row.dedup();
+        }
+        let mut ptr = Vec::with_capacity(n_cells * n_inputs + 1);
+        ptr.push(0);
+        for row in &per_pair {
+            ptr.push(ptr[ptr.len() - 1] + row.len());
+        }
+        let post = per_pair.concat();
+        Ok(Abstraction::from_post_lists(n_cells, n_inputs, ptr, post, vec![None; n_cells * n_inputs]))
+    }
+
+    /// The store from per-cell list rows.
+    fn from_rows(n_cells: usize, n_inputs: usize, rows: Vec<Row>) -> Self {
+        let n_transitions: usize = rows.iter().map(|r| r.succs.len()).sum();
+        let mut ptr = Vec::with_capacity(n_cells * n_inputs + 1);
+        let mut cells = Vec::with_capacity(n_transitions);
+        let mut nominal = Vec::with_capacity(n_cells * n_inputs);
+        ptr.push(0);
+        for row in rows {
+            let mut offset = 0usize;
+            for count in row.counts {
+                offset += count as usize;
+                ptr.push(cells.len() + offset);
+            }
+            cells.extend(row.succs);
+            nominal.extend(row.nominal);
+        }
+        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr, cells }, nominal)
+    }
+
+    /// The store from per-cell box rows.
+    fn from_box_rows(partition: &Partition, n_inputs: usize, rows: Vec<Row>) -> Self {
+        let n_pairs = partition.n_cells() * n_inputs;
+        let (mut firsts, mut extents) =
+            (Vec::with_capacity(n_pairs), Vec::with_capacity(n_pairs * partition.dim()));
+        let mut nominal = Vec::with_capacity(n_pairs);
+        for row in rows {
+            firsts.extend(row.firsts);
+            extents.extend(row.extents);
+            nominal.extend(row.nominal);
+        }
+        let strides = partition.strides().iter().map(|s| *s as u32).collect();
+        let shape = partition.axes().iter().map(|a| a.n_cells() as u32).collect();
+        Abstraction::from_posts(
+            partition.n_cells(),
+            n_inputs,
+            Posts::Boxes { firsts, extents, strides, shape },
+            nominal,
+        )
+    }
+
+    /// The compressed store from its post lists: `post_ptr` has one entry per pair
+    /// `node * n_inputs + input` plus one, each list in `post` ascending. The nodes are cells for
+    /// the delay-free model and abstract states for the time-delay model (whose store names state
+    /// k `CellId(k)`).
+    pub(crate) fn from_post_lists(
+        n_cells: usize,
+        n_inputs: usize,
+        post_ptr: Vec<usize>,
+        post: Vec<CellId>,
+        nominal: Vec<Option<CellId>>,
+    ) -> Self {
+        let nominal = nominal.into_iter().map(|c| c.map_or(NO_CELL, |c| c.0)).collect();
+        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr: post_ptr, cells: post }, nominal)
+    }
+
+    /// Encodes the pre lists and computes the figures.
+    fn from_posts(n_cells: usize, n_inputs: usize, posts: Posts, nominal: Vec<u32>) -> Self {
+        let slabs = posts.slabs(n_cells);
+        let pre = PreLists::encode(n_cells, &SlabbedPosts::new(&posts, &slabs), &slabs);
+        let (transitions, admissible_pairs, self_loops) = (0..n_cells * n_inputs)
+            .into_par_iter()
+            .map(|pair| {
+                let post = posts.post(pair);
+                let self_loop = post.contains(CellId((pair / n_inputs) as u32));
+                (post.len(), usize::from(!post.is_empty()), usize::from(self_loop))
+            })
+            .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        let store_bytes = posts.bytes() + pre.bytes() + nominal.len() * size_of::<u32>();
+        let stats = AbstractionStats {
+            cells: n_cells,
+            inputs: n_inputs,
+            transitions,
+            admissible_pairs,
+            self_loops,
+            build_secs: 0.0,
+            threads: rayon::current_num_threads(),
+            pairs_per_sec: 0.0,
+            store_bytes,
+        };
+        Abstraction { n_cells, n_inputs, posts, pre, nominal, stats }
+    }
+
+    /// Number of cells.
+    pub fn n_cells(&self) -> usize {
+        self.n_cells
+    }
+
+    /// Number of inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.n_inputs
+    }
+
+    /// Number of transitions.
+    pub fn n_transitions(&self) -> usize {
+        self.stats.transitions
+    }
+
+    /// The build's figures.
+    pub fn stats(&self) -> &AbstractionStats {
+        &self.stats
+    }
+
+    fn pair(&self, cell: CellId, input: InputId) -> usize {
+        cell.index() * self.n_inputs + input.index()
+    }
+
+    /// The successors `Delta2(cell, input)`, ascending; empty if the input is inadmissible.
+    pub fn post(&self, cell: CellId, input: InputId) -> Post<'_> {
+        self.posts.post(self.pair(cell, input))
+    }
+
+    /// Whether the input is admissible at the cell (has successors).
+    pub fn is_admissible(&self, cell: CellId, input: InputId) -> bool {
+        !self.post(cell, input).is_empty()
+    }
+
+    /// The admissible inputs of a cell, ascending.
+    pub fn admissible_inputs(&self, cell: CellId) -> impl Iterator<Item = InputId> + '_ {
+        (0..self.n_inputs as u32).map(InputId).filter(move |u| self.is_admissible(cell, *u))
+    }
+
+    /// The pairs (cell, input) whose successors contain `succ`, ascending by pair.
+    pub fn pre(&self, succ: CellId) -> impl Iterator<Item = (CellId, InputId)> + '_ {
+        let n_inputs = self.n_inputs as u32;
+        self.pre.pairs(succ.index()).map(move |p| (CellId(p / n_inputs), InputId(p % n_inputs)))
+    }
+
+    /// The cell of the nominal successor of a pair (the centre of its reach box), if known.
+    pub fn nominal_successor(&self, cell: CellId, input: InputId) -> Option<CellId> {
+        let c = self.nominal[self.pair(cell, input)];
+        (c != NO_CELL).then_some(CellId(c))
+    }
+
+    /// The number of successors of a pair (the counter of SCOTS's Algorithm 2).
+    pub fn n_post(&self, cell: CellId, input: InputId) -> usize {
+        self.post(cell, input).len()
+    }
+
+    /// The same relation in the same representation, ignoring timing figures (for determinism
+    /// comparisons).
+    pub fn same_relation(&self, other: &Abstraction) -> bool {
+        self.n_cells == other.n_cells
+            && self.n_inputs == other.n_inputs
+            && self.posts == other.posts
+            && self.pre == other.pre
+            && self.nominal == other.nominal
+    }
+}
+
+/// The rows of every cell, in parallel.
+fn build_rows(
+    over: &Overapproximation<'_>,
+    classes: Option<&ClassMotions>,
+    skip: &[bool],
+    boxes: bool,
+) -> Result<Vec<Row>> {
+    let partition = over.partition();
+    let (n_cells, n_inputs, dim) = (partition.n_cells(), over.inputs().n_inputs(), partition.dim());
+    let task = crate::progress::Task::new("abstraction: cells", n_cells as u64);
+    (0..n_cells.div_ceil(ROW_CELLS))
+        .into_par_iter()
+        .map_init(
+            || (Rk4::new(dim), partition.cell(CellId(0))),
+            |(rk4, cell), chunk| -> Result<Row> {
+                crate::interrupt::check("the abstraction")?;
+                let cells = chunk * ROW_CELLS..((chunk + 1) * ROW_CELLS).min(n_cells);
+                let mut row = Row::with_capacity(cells.len() * n_inputs, dim, boxes);
+                for c in cells.clone() {
+                    if skip.get(c) == Some(&true) {
+                        (0..n_inputs).for_each(|_| row.push_inadmissible(dim, boxes));
+                    } else {
+                        partition.cell_into(CellId(c as u32), cell);
+                        build_row(over, classes, cell, rk4, &mut row, boxes)?;
+                    }
+                }
+                task.advance(cells.len() as u64);
+                Ok(row)
+            },
+        )
+        .collect()
+}
+
+/// Cells per row of the parallel build: enough to amortise a row's allocations.
+const ROW_CELLS: usize = 256;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn from_transitions_rejects_bad_ids() {
+        assert!(Abstraction::from_transitions(2, 1, &[(0, 0, vec![2])]).is_err());
+        let a = Abstraction::from_transitions(2, 1, &[(0, 0, vec![1, 0, 1])]).expect("valid");
+        assert_eq!(a.post(CellId(0), InputId(0)).to_vec(), [CellId(0), CellId(1)]);
+        assert_eq!(a.stats().self_loops, 1);
+    }
+}

@@ -1,0 +1,464 @@
+//! Construction of the time-delay model: breadth-first from the initial state over hash-consed
+//! packed states (THEORY.md 9.8: only what is reachable), with each one-period step computed once
+//! per step key and cached (9.10: the box depends only on the newest cell, the applied input and
+//! the oldest segment's level). Steps of a batch of states are computed in parallel; states are
+//! numbered sequentially in discovery order, so the model does not depend on the thread count.
+//! The memory estimate is checked after every batch: a model over its budget is refused before
+//! it grows further.
+
+use rayon::prelude::*;
+
+use crate::abstraction::inputs::InputId;
+use crate::abstraction::overapprox::{Overapproximation, Successors};
+use crate::abstraction::store::Abstraction;
+use crate::abstraction::time_delay::cell_hull::{cell_hulls, global_hull};
+use crate::abstraction::time_delay::levels::{LevelLattice, LevelTable};
+use crate::abstraction::time_delay::params::{DelayRule, SegmentRanges, TimeDelayParams};
+use crate::abstraction::time_delay::rule::{PaperRule, SoundRule, StepResult};
+use crate::abstraction::time_delay::state::{KeyMap, StateCodec, StateId, StateView};
+use crate::abstraction::time_delay::{
+    CachedStep, InitialCondition, TimeDelayModel, TimeDelayStats, appended_entry,
+};
+use crate::error::{Error, Result};
+use crate::math::Rk4;
+use crate::space::grid::CellId;
+
+/// Levels are stored in 16 bits of a packed key.
+const MAX_LEVELS: u64 = 1 << 16;
+
+/// The stage an interrupted build names ([`crate::interrupt`]; polled per period computed and
+/// per batch of states).
+pub(super) const STAGE: &str = "the time-delay model";
+
+/// States expanded per batch of parallel step computations.
+const BATCH_STATES: usize = 4096;
+
+/// Estimated bytes per hash-consed state (key, index entry, value vector of one mode) and per
+/// cached step (reach box and level), for the memory budget.
+pub(super) const BYTES_PER_STATE: u64 = 16 + 48 + 8;
+pub(super) const BYTES_PER_STEP: u64 = 160;
+/// Per pair: row pointer, nominal successor, and the reach game's two counters; per transition:
+/// post and pre entries.
+pub(super) const BYTES_PER_PAIR: u64 = 8 + 8 + 8;
+pub(super) const BYTES_PER_TRANSITION: u64 = 8;
+
+pub(super) enum Rule<'a> {
+    Sound(SoundRule<'a>),
+    Paper(PaperRule<'a>),
+}
+
+pub(super) struct Builder<'a> {
+    pub(super) over: &'a Overapproximation<'a>,
+    pub(super) rule: Rule<'a>,
+    pub(super) params: &'a TimeDelayParams,
+    pub(super) codec: StateCodec,
+    pub(super) step_codec: StateCodec,
+    pub(super) lattice: LevelLattice,
+    pub(super) levels: LevelTable,
+    pub(super) keys: Vec<u128>,
+    pub(super) index: KeyMap<u32>,
+    pub(super) steps: KeyMap<CachedStep>,
+    pub(super) cell_levels: Option<Vec<u32>>,
+    pub(super) post_ptr: Vec<usize>,
+    pub(super) post: Vec<CellId>,
+    pub(super) nominal: Vec<Option<CellId>>,
+}
+
+impl TimeDelayModel {
+    /// Builds the part of the model reachable from the initial condition, on the
+    /// over-approximation of the instantaneous dynamics (`rule::DelayedDynamics`).
+    pub fn build(
+        over: &Overapproximation<'_>,
+        params: &TimeDelayParams,
+        initial: &InitialCondition<'_>,
+    ) -> Result<TimeDelayModel> {
+        let start = std::time::Instant::now();
+        let mut builder = Builder::new(over, params)?;
+        let mut initial_view = builder.initial_view(initial)?;
+        if params.segments != SegmentRanges::PerState {
+            builder.compute_cell_levels(&mut initial_view)?;
+        }
+        // Without levels of their own, states are (cell, pending inputs): all of them, numbered
+        // densely, with the post lists of (cell, applied input) re-indexed (THEORY.md 9.10).
+        let dense = params.rule == DelayRule::Sound
+            && (params.segments != SegmentRanges::PerState || params.steps.n_segments == 0);
+        if dense {
+            let initial_state = super::dense::build_dense(&mut builder, &initial_view)?;
+            return Ok(builder.finish(initial_state, start.elapsed().as_secs_f64()));
+        }
+        builder.intern(&initial_view)?;
+        // The reachable states are not known in advance: the task counts them as it goes.
+        let task = crate::progress::Task::new("time-delay model: reachable states", 0);
+        let mut next = 0;
+        while next < builder.keys.len() {
+            crate::interrupt::check(STAGE)?;
+            let end = builder.keys.len().min(next + BATCH_STATES);
+            builder.compute_steps(next..end)?;
+            for s in next..end {
+                builder.expand(s)?;
+            }
+            builder.check_budget()?;
+            task.advance((end - next) as u64);
+            next = end;
+        }
+        Ok(builder.finish(StateId(0), start.elapsed().as_secs_f64()))
+    }
+}
+
+impl<'a> Builder<'a> {
+    fn new(over: &'a Overapproximation<'a>, params: &'a TimeDelayParams) -> Result<Self> {
+        let steps = params.steps;
+        let n_cells = over.partition().n_cells();
+        let n_inputs = over.inputs().n_inputs();
+        let lattice = LevelLattice::new(params.level_step)?;
+        let (rule, codec, step_codec) = match params.rule {
+            DelayRule::Sound => (
+                Rule::Sound(SoundRule::new(over, steps, lattice)?),
+                StateCodec::new(n_cells, steps.n_segments, MAX_LEVELS, steps.n_pending, n_inputs)?,
+                StateCodec::new(n_cells, steps.n_segments.min(1), MAX_LEVELS, 1, n_inputs)?,
+            ),
+            DelayRule::PaperLiteral { lipschitz } => (
+                Rule::Paper(PaperRule::new(over, steps, lipschitz)?),
+                StateCodec::new(n_cells, steps.n_segments, n_cells as u64, 0, n_inputs)?,
+                StateCodec::new(n_cells, steps.n_segments, n_cells as u64, 1, n_inputs)?,
+            ),
+        };
+        Ok(Builder {
+            over,
+            rule,
+            params,
+            codec,
+            step_codec,
+            lattice,
+            levels: LevelTable::default(),
+            keys: Vec::new(),
+            index: KeyMap::default(),
+            steps: KeyMap::default(),
+            cell_levels: None,
+            post_ptr: vec![0],
+            post: Vec::new(),
+            nominal: Vec::new(),
+        })
+    }
+
+    /// The abstract state of the initial condition (THEORY.md 9.3): the cell of x(0), the levels
+    /// of ξ0's segments (or the cells of its knots), and the initial input as every pending one.
+    fn initial_view(&mut self, initial: &InitialCondition<'_>) -> Result<StateView> {
+        let partition = self.over.partition();
+        let steps = self.params.steps;
+        let tau = self.over.params().tau_secs;
+        let theta = steps.n_segments as f64 * tau;
+        let newest = partition.cell_of(initial.x0).ok_or_else(|| {
+            Error::invalid(
+                "spec.initial_state",
+                format!("{:?} lies outside the partition's domain", initial.x0),
+            )
+        })?;
+        let domain = partition.domain();
+        for i in 0..initial.x0.len() {
+            let (lo, hi) = initial.history.component_range(initial.x0, -theta, 0.0, i);
+            if lo < domain.lo[i] || hi > domain.hi[i] {
+                return Err(Error::invalid(
+                    "delays.initial_history",
+                    format!(
+                        "component {} ranges over [{lo}, {hi}] on [-Theta, 0], outside the domain [{}, {}]",
+                        i + 1,
+                        domain.lo[i],
+                        domain.hi[i]
+                    ),
+                ));
+            }
+        }
+        let older = match self.params.rule {
+            DelayRule::Sound => {
+                let lattice = self.lattice;
+                let mut older = Vec::with_capacity(steps.n_segments);
+                for j in 0..steps.n_segments {
+                    let t0 = -theta + j as f64 * tau;
+                    let (lo, hi) = initial.history.component_range(initial.x0, t0, t0 + tau, steps.component);
+                    let level = lattice.round_outward(lo, hi)?;
+                    older.push(self.levels.intern(level));
+                }
+                older
+            }
+            DelayRule::PaperLiteral { .. } => (0..steps.n_segments)
+                .map(|j| {
+                    let t = -theta + j as f64 * tau;
+                    let x: Vec<f64> = (0..initial.x0.len())
+                        .map(|i| initial.history.component_at(initial.x0, t, i))
+                        .collect();
+                    partition.cell_of(&x).map(|c| c.0).ok_or_else(|| {
+                        Error::invalid(
+                            "delays.initial_history",
+                            format!("the knot at t = {t} s, {x:?}, lies outside the domain"),
+                        )
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?,
+        };
+        let pending = match self.params.rule {
+            DelayRule::Sound => vec![self.initial_input(initial.initial_input)?; steps.n_pending],
+            DelayRule::PaperLiteral { .. } => Vec::new(),
+        };
+        Ok(StateView { newest, older, pending })
+    }
+
+    /// The per-cell hulls `W` (`cell_hull`, or one global range), interned in cell order; the
+    /// initial state's level becomes its cell's hull (which contains it).
+    fn compute_cell_levels(&mut self, initial: &mut StateView) -> Result<()> {
+        let name = self.params.segments.name();
+        let Rule::Sound(rule) = &self.rule else {
+            return Err(Error::invalid(
+                "delay_segments",
+                format!("\"{name}\" needs delay_model = \"sound\""),
+            ));
+        };
+        if self.params.steps.n_segments != 1 {
+            return Err(Error::invalid(
+                "delay_segments",
+                format!(
+                    "\"{name}\" needs delays.state_delay_secs = abstraction.tau_secs (one history segment), got {} segments; use \"per-state\"",
+                    self.params.steps.n_segments
+                ),
+            ));
+        }
+        let start = self.levels.level(initial.older[0]);
+        let hulls = match self.params.segments {
+            SegmentRanges::Global => {
+                vec![global_hull(rule, self.lattice, start)?; self.over.partition().n_cells()]
+            }
+            _ => cell_hulls(rule, self.lattice, (initial.newest, start))?,
+        };
+        let ids: Vec<u32> = hulls.into_iter().map(|level| self.levels.intern(level)).collect();
+        initial.older[0] = ids[initial.newest.index()];
+        self.cell_levels = Some(ids);
+        Ok(())
+    }
+
+    /// The input symbol of the initial input, which must be one of the alphabet's inputs.
+    fn initial_input(&self, u: &[f64]) -> Result<InputId> {
+        let inputs = self.over.inputs();
+        let nearest = inputs.nearest(u);
+        match nearest {
+            Some(id) if inputs.input(id).iter().zip(u).all(|(a, b)| (a - b).abs() <= 1e-9) => Ok(id),
+            _ => Err(Error::invalid(
+                "delays.initial_input",
+                format!(
+                    "the pending inputs of the time-delay model are input symbols: {u:?} is not one of the alphabet's inputs (nearest: {:?})",
+                    nearest.map(|id| inputs.input(id).to_vec())
+                ),
+            )),
+        }
+    }
+
+    pub(super) fn intern(&mut self, view: &StateView) -> Result<CellId> {
+        let key = self.codec.pack(view);
+        if let Some(id) = self.index.get(&key) {
+            return Ok(CellId(*id));
+        }
+        let id = self.keys.len();
+        if id >= u32::MAX as usize {
+            return Err(Error::TooLarge {
+                what: "abstract states".into(),
+                count: id as u128,
+                limit: u32::MAX as u128,
+            });
+        }
+        self.keys.push(key);
+        self.index.insert(key, id as u32);
+        Ok(CellId(id as u32))
+    }
+
+    /// The step key of a state under a chosen input: (cell, applied input, oldest level) for the
+    /// sound rule, (every knot cell, input) for the paper's.
+    pub(super) fn step_view(&self, view: &StateView, input: InputId) -> StateView {
+        match self.rule {
+            Rule::Sound(_) => StateView {
+                newest: view.newest,
+                older: view.older.first().copied().into_iter().collect(),
+                pending: vec![view.applied(input)],
+            },
+            Rule::Paper(_) => {
+                StateView { newest: view.newest, older: view.older.clone(), pending: vec![input] }
+            }
+        }
+    }
+
+    pub(super) fn run_step(&self, step: &StateView, rk4: &mut Rk4) -> Result<StepResult> {
+        match &self.rule {
+            Rule::Sound(rule) => {
+                let level = step.older.first().map(|id| self.levels.level(*id));
+                rule.step(step.newest, step.pending[0], level, rk4)
+            }
+            Rule::Paper(rule) => {
+                let mut knots: Vec<CellId> = step.older.iter().map(|c| CellId(*c)).collect();
+                knots.push(step.newest);
+                rule.step(&knots, step.pending[0], rk4)
+            }
+        }
+    }
+
+    /// Computes, in parallel, the steps the states `range` need and the cache lacks.
+    fn compute_steps(&mut self, range: std::ops::Range<usize>) -> Result<()> {
+        let n_inputs = self.over.inputs().n_inputs() as u32;
+        let mut missing: Vec<u128> = Vec::new();
+        for s in range {
+            let view = self.codec.unpack(self.keys[s]);
+            for u in 0..n_inputs {
+                let key = self.step_codec.pack(&self.step_view(&view, InputId(u)));
+                if !self.steps.contains_key(&key) {
+                    missing.push(key);
+                }
+            }
+        }
+        missing.sort_unstable();
+        missing.dedup();
+        let dim = self.over.partition().dim();
+        let this = &*self;
+        let results: Vec<StepResult> = missing
+            .par_iter()
+            .map_init(
+                || Rk4::new(dim),
+                |rk4, key| {
+                    crate::interrupt::check(STAGE)?;
+                    this.run_step(&this.step_codec.unpack(*key), rk4)
+                },
+            )
+            .collect::<Result<Vec<_>>>()?;
+        for (key, result) in missing.into_iter().zip(results) {
+            self.insert_step(key, result)?;
+        }
+        Ok(())
+    }
+
+    /// Caches a computed period under its step key, interning its new level.
+    pub(super) fn insert_step(&mut self, key: u128, result: StepResult) -> Result<()> {
+        let new_level = match result.new_level {
+            Some(level) => {
+                let id = self.levels.intern(level);
+                if u64::from(id) >= MAX_LEVELS {
+                    return Err(Error::TooLarge {
+                        what: "levels of the delayed component (raise abstraction.delay_level_step)".into(),
+                        count: u128::from(id) + 1,
+                        limit: u128::from(MAX_LEVELS),
+                    });
+                }
+                Some(id)
+            }
+            None => None,
+        };
+        let admissible = matches!(result.successors, Successors::Cells(_));
+        self.steps.insert(key, CachedStep { reach: result.reach, new_level, tube: result.tube, admissible });
+        Ok(())
+    }
+
+    /// Appends the rows of state `s`: per input, its successor states, ascending.
+    fn expand(&mut self, s: usize) -> Result<()> {
+        let view = self.codec.unpack(self.keys[s]);
+        let over = self.over;
+        let partition = over.partition();
+        let mut succ = Vec::new();
+        for u in over.inputs().input_ids() {
+            let key = self.step_codec.pack(&self.step_view(&view, u));
+            let step = &self.steps[&key];
+            let range = match over.successors(&step.reach) {
+                Successors::Cells(range) if step.admissible => range,
+                _ => {
+                    self.post_ptr.push(self.post.len());
+                    self.nominal.push(None);
+                    continue;
+                }
+            };
+            let nominal_cell = partition.cell_of(&step.reach.centre());
+            let mut cells = Vec::new();
+            partition.for_each_in_range(&range, |c| cells.push(c));
+            let entries: Vec<Option<u32>> = cells
+                .iter()
+                .map(|c| appended_entry(self.params.rule, self.cell_levels.as_deref(), &view, step, *c))
+                .collect();
+            succ.clear();
+            let mut nominal = None;
+            for (c, new_entry) in cells.into_iter().zip(entries) {
+                let id = self.intern(&view.shifted(c, new_entry, u))?;
+                if Some(c) == nominal_cell {
+                    nominal = Some(id);
+                }
+                succ.push(id);
+            }
+            succ.sort_unstable();
+            self.post.extend_from_slice(&succ);
+            self.post_ptr.push(self.post.len());
+            self.nominal.push(nominal);
+        }
+        Ok(())
+    }
+
+    fn estimated_bytes(&self) -> u64 {
+        let pairs = self.keys.len() as u64 * self.over.inputs().n_inputs() as u64;
+        self.keys.len() as u64 * BYTES_PER_STATE
+            + self.steps.len() as u64 * BYTES_PER_STEP
+            + pairs * BYTES_PER_PAIR
+            + self.post.len() as u64 * BYTES_PER_TRANSITION
+    }
+
+    pub(super) fn check_budget(&self) -> Result<()> {
+        let bytes = self.estimated_bytes();
+        if bytes > self.params.max_bytes {
+            return Err(Error::TooLarge {
+                what: format!(
+                    "the time-delay model's memory (after {} states and {} transitions; coarsen the grid, the inputs or abstraction.delay_level_step, shorten the delays, or raise --memory-budget; bytes)",
+                    self.keys.len(),
+                    self.post.len()
+                ),
+                count: u128::from(bytes),
+                limit: u128::from(self.params.max_bytes),
+            });
+        }
+        Ok(())
+    }
+
+    pub(super) fn finish(self, initial: StateId, build_secs: f64) -> TimeDelayModel {
+        let n_states = self.keys.len();
+        let n_inputs = self.over.inputs().n_inputs();
+        let n_cells = self.over.partition().n_cells();
+        let store = Abstraction::from_post_lists(n_states, n_inputs, self.post_ptr, self.post, self.nominal);
+        let steps = self.params.steps;
+        let state_bound =
+            (n_cells as f64).powi(steps.n_knots() as i32) * (n_inputs as f64).powi(steps.n_pending as i32);
+        let index_bytes = n_states * (size_of::<u128>() + 48);
+        let stats = TimeDelayStats {
+            states: n_states,
+            state_bound_knots: state_bound,
+            inputs: n_inputs,
+            transitions: store.n_transitions(),
+            admissible_pairs: store.stats().admissible_pairs,
+            self_loops: store.stats().self_loops,
+            steps_computed: self.steps.len(),
+            levels: self.levels.len(),
+            build_secs,
+            threads: rayon::current_num_threads(),
+            states_per_sec: n_states as f64 / build_secs.max(1e-12),
+            store_bytes: store.stats().store_bytes,
+            bytes_per_state: (store.stats().store_bytes + index_bytes) as f64 / n_states.max(1) as f64,
+            estimated_peak_bytes: self.keys.len() as u64 * BYTES_PER_STATE
+                + self.steps.len() as u64 * BYTES_PER_STEP
+                + (n_states * n_inputs) as u64 * BYTES_PER_PAIR
+                + store.n_transitions() as u64 * BYTES_PER_TRANSITION,
+        };
+        TimeDelayModel {
+            rule: self.params.rule,
+            steps,
+            lattice: self.lattice,
+            codec: self.codec,
+            step_codec: self.step_codec,
+            keys: self.keys,
+            index: self.index,
+            levels: self.levels,
+            steps_cache: self.steps,
+            cell_levels: self.cell_levels,
+            initial,
+            store,
+            stats,
+        }
+    }
+}

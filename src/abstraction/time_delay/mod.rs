@@ -1,0 +1,285 @@
+//! The time-delay symbolic model of Section 5 (eq. (13)-(17), Theorem 2) in the sound form of
+//! THEORY.md 9, for eq. (21): `x_j' = f_j(x, u(t - r)) + alpha x_j(t - Theta)` with `Theta` and
+//! `r` whole numbers of sampling periods.
+//!
+//! **State.** `(c; l_0, ..., l_{N-1}; p_1, ..., p_d)` with `N = Theta / tau` history segments and
+//! `d = r / tau` pending inputs: `c` is the cell of `x(t)`, `l_i` the level (a lattice interval,
+//! [`levels`]) that bounds `x_j` on the segment `[t - Theta + i tau, t - Theta + (i + 1) tau]`,
+//! and `p_1..p_d` the inputs sent but not yet applied, oldest first ([`state`]).
+//!
+//! **Relation.** A concrete state at `t = k tau`, a history on `[t - Theta, t]` with its pending
+//! inputs, is related to `(c; l; p)` when `x(t) ∈ c`, `x_j(s) ∈ l_i` on every segment `i`, and
+//! the pending inputs are equal. The older knots enter only through the ranges of `x_j` around
+//! them, which is all the transition reads (a sound quotient of THEORY.md 9.3's knot tuples).
+//!
+//! **Transition under the chosen input `u`.** The applied input is `p_1` (`u` itself when
+//! `d = 0`); the delayed term over the period is a disturbance in `alpha · l_0`; the growth bound
+//! with that disturbance plus `abstraction.disturbance` gives the box of `x(t + tau)` and, at every
+//! RK4 substep, the reach tube, whose range of `x_j` (widened by the motion between substeps)
+//! rounds outward to the new segment's level `l_new` (THEORY.md 9.10 (b)). The successors are
+//! `(c'; l_1, ..., l_{N-1}, l_new; p_2, ..., p_d, u)` for every cell `c'` meeting the box, and `u` is
+//! inadmissible when the box leaves the domain. With `Theta = 0` the term `alpha x_j(t)` is part
+//! of the instantaneous dynamics ([`rule::DelayedDynamics`]) and there are no segments.
+//!
+//! The paper's eq. (17) as printed is the labelled UNSOUND variant ([`params::DelayRule`]).
+
+pub mod params;
+pub mod levels;
+pub mod spline;
+pub mod state;
+pub mod rule;
+pub mod cell_hull;
+mod build;
+mod dense;
+pub mod export;
+
+use crate::abstraction::inputs::InputId;
+use crate::abstraction::store::Abstraction;
+use crate::math::BoxN;
+use crate::model::delays::InitialHistory;
+use crate::space::grid::{CellId, Partition};
+
+use levels::{LevelLattice, LevelTable};
+use params::{DelayRule, DelaySteps};
+use state::{KeyMap, StateCodec, StateId, StateView};
+
+/// Where a run starts: x(0), the initial history ξ0 on `[-Theta, 0]` and the input applied
+/// before the first command arrives (every pending input at time 0).
+#[derive(Debug, Clone, Copy)]
+pub struct InitialCondition<'a> {
+    /// x(0).
+    pub x0: &'a [f64],
+    /// ξ0.
+    pub history: &'a InitialHistory,
+    /// The input applied on `[0, r)`.
+    pub initial_input: &'a [f64],
+}
+
+/// One computed period, shared by every state with the same step key.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CachedStep {
+    /// The over-approximation of `x(t + tau)`.
+    pub reach: BoxN,
+    /// The new segment's level id (sound rule with Theta > 0).
+    pub new_level: Option<u32>,
+    /// The range of `x_j` over the reach tube, before rounding.
+    pub tube: Option<(f64, f64)>,
+    /// Whether the box lies in the domain (or meets it, with clipping).
+    pub admissible: bool,
+}
+
+/// Figures of one time-delay model.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TimeDelayStats {
+    /// Abstract states reachable from the initial state.
+    pub states: usize,
+    /// THEORY.md 9.8's bound on the explicit knot tuples, `|cells|^K |inputs|^d`.
+    pub state_bound_knots: f64,
+    /// Number of inputs.
+    pub inputs: usize,
+    /// Transitions (state, input, successor state).
+    pub transitions: usize,
+    /// Pairs (state, input) with at least one successor.
+    pub admissible_pairs: usize,
+    /// Admissible pairs whose successors include the state itself.
+    pub self_loops: usize,
+    /// Distinct one-period boxes computed (step keys).
+    pub steps_computed: usize,
+    /// Distinct levels of the delayed component.
+    pub levels: usize,
+    /// Wall-clock seconds of the build.
+    pub build_secs: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// States built per second.
+    pub states_per_sec: f64,
+    /// Bytes of the transition store.
+    pub store_bytes: usize,
+    /// Store and state index bytes per state.
+    pub bytes_per_state: f64,
+    /// The estimate the memory budget is checked against, bytes.
+    pub estimated_peak_bytes: u64,
+}
+
+/// The reachable part of the time-delay model, with its transition store (whose node `k` is
+/// state `k`, so the games of `synthesis` run on it unchanged).
+#[derive(Debug, Clone)]
+pub struct TimeDelayModel {
+    rule: DelayRule,
+    steps: DelaySteps,
+    lattice: LevelLattice,
+    codec: StateCodec,
+    step_codec: StateCodec,
+    keys: Vec<u128>,
+    index: KeyMap<u32>,
+    levels: LevelTable,
+    steps_cache: KeyMap<CachedStep>,
+    /// Per cell, the level id of its hull `W(c)` ([`PerCell`](params::SegmentRanges::PerCell)).
+    cell_levels: Option<Vec<u32>>,
+    initial: StateId,
+    store: Abstraction,
+    stats: TimeDelayStats,
+}
+
+/// The entry a successor appends to the older entries when it lands in `cell` (THEORY.md 9.6):
+/// the new segment's level (per state), the cell's hull level (per cell), or the old newest
+/// cell (the paper's knots).
+fn appended_entry(
+    rule: DelayRule,
+    cell_levels: Option<&[u32]>,
+    view: &StateView,
+    step: &CachedStep,
+    cell: CellId,
+) -> Option<u32> {
+    match (rule, cell_levels) {
+        (DelayRule::PaperLiteral { .. }, _) => (!view.older.is_empty()).then_some(view.newest.0),
+        (DelayRule::Sound, Some(levels)) => Some(levels[cell.index()]),
+        (DelayRule::Sound, None) => step.new_level,
+    }
+}
+
+impl TimeDelayModel {
+    /// The transition relation over states.
+    pub fn store(&self) -> &Abstraction {
+        &self.store
+    }
+
+    /// Number of states.
+    pub fn n_states(&self) -> usize {
+        self.keys.len()
+    }
+
+    /// The initial state.
+    pub fn initial(&self) -> StateId {
+        self.initial
+    }
+
+    /// A state, unpacked.
+    pub fn state(&self, id: StateId) -> StateView {
+        self.codec.unpack(self.keys[id.index()])
+    }
+
+    /// The cell of a state's newest knot.
+    pub fn newest(&self, id: StateId) -> CellId {
+        self.state(id).newest
+    }
+
+    /// The transition rule.
+    pub fn rule(&self) -> DelayRule {
+        self.rule
+    }
+
+    /// Whether the model is sound by construction (the sound rule; the caller checks that the
+    /// delay-free parameters are sound too).
+    pub fn is_sound(&self) -> bool {
+        self.rule.is_sound()
+    }
+
+    /// The delays in periods.
+    pub fn steps(&self) -> DelaySteps {
+        self.steps
+    }
+
+    /// The interval of `x_j` a level id stands for.
+    pub fn level_interval(&self, level: u32) -> (f64, f64) {
+        self.lattice.interval(self.levels.level(level))
+    }
+
+    /// The level lattice.
+    pub fn lattice(&self) -> LevelLattice {
+        self.lattice
+    }
+
+    /// The build's figures.
+    pub fn stats(&self) -> &TimeDelayStats {
+        &self.stats
+    }
+
+    fn step_key(&self, view: &StateView, input: InputId) -> u128 {
+        let step = match self.rule {
+            DelayRule::Sound => StateView {
+                newest: view.newest,
+                older: view.older.first().copied().into_iter().collect(),
+                pending: vec![view.applied(input)],
+            },
+            DelayRule::PaperLiteral { .. } => {
+                StateView { newest: view.newest, older: view.older.clone(), pending: vec![input] }
+            }
+        };
+        self.step_codec.pack(&step)
+    }
+
+    /// The period computed for a state under a chosen input (its box, tube and new level).
+    pub fn step(&self, state: StateId, input: InputId) -> Option<&CachedStep> {
+        let key = self.step_key(&self.state(state), input);
+        self.steps_cache.get(&key)
+    }
+
+    /// The state the controller moves to after choosing `input` at `state` and measuring `cell`
+    /// at the next sampling instant: `None` when that is not a listed successor.
+    pub fn successor(&self, state: StateId, input: InputId, cell: CellId) -> Option<StateId> {
+        let view = self.state(state);
+        let step = self.step(state, input)?;
+        let new_entry = appended_entry(self.rule, self.cell_levels.as_deref(), &view, step, cell);
+        let key = self.codec.pack(&view.shifted(cell, new_entry, input));
+        let id = StateId(*self.index.get(&key)?);
+        self.store.post(state.node(), input).contains(id.node()).then_some(id)
+    }
+
+    /// The range of `x_j` that a successor landing in `cell` keeps for its newest history
+    /// segment (the sound rule with Theta > 0): the step's tube level, or the cell's hull. The
+    /// checker verifies the concrete new segment against it.
+    pub fn successor_segment(&self, key: &StateView, step: &CachedStep, cell: CellId) -> Option<(f64, f64)> {
+        match self.rule {
+            DelayRule::Sound => appended_entry(self.rule, self.cell_levels.as_deref(), key, step, cell)
+                .map(|level| self.level_interval(level)),
+            DelayRule::PaperLiteral { .. } => None,
+        }
+    }
+
+    /// A mask over cells lifted to states: a state is in it when its newest cell is.
+    pub fn lift(&self, cells: &[bool]) -> Vec<bool> {
+        (0..self.n_states()).map(|s| cells[self.newest(StateId(s as u32)).index()]).collect()
+    }
+
+    /// The knots a state stands for, oldest first, each as the box it implies: the newest is
+    /// its cell; an older knot of the sound rule lies in the domain with `x_j` in the levels of
+    /// the segments around it; the paper rule keeps every knot's cell.
+    pub fn knot_boxes(&self, state: StateId, partition: &Partition) -> Vec<BoxN> {
+        let view = self.state(state);
+        let newest = partition.cell(view.newest).bounds();
+        let older = match self.rule {
+            DelayRule::PaperLiteral { .. } => {
+                view.older.iter().map(|c| partition.cell(CellId(*c)).bounds()).collect::<Vec<_>>()
+            }
+            DelayRule::Sound => {
+                let domain = partition.domain();
+                let j = self.steps.component;
+                (0..view.older.len())
+                    .map(|k| {
+                        let mut b = domain.clone();
+                        let (mut lo, mut hi) = self.level_interval(view.older[k]);
+                        if k > 0 {
+                            let (l, h) = self.level_interval(view.older[k - 1]);
+                            lo = lo.max(l);
+                            hi = hi.min(h);
+                        }
+                        b.lo[j] = b.lo[j].max(lo);
+                        b.hi[j] = b.hi[j].min(hi).max(b.lo[j]);
+                        b
+                    })
+                    .collect()
+            }
+        };
+        older.into_iter().chain(std::iter::once(newest)).collect()
+    }
+
+    /// Every computed period with its step key, in key order: for the sound rule
+    /// `(cell, [oldest level], [applied input])`, for the paper rule `(cell, older knots,
+    /// [input])`.
+    pub fn step_entries(&self) -> Vec<(StateView, &CachedStep)> {
+        let mut entries: Vec<(u128, &CachedStep)> = self.steps_cache.iter().map(|(k, v)| (*k, v)).collect();
+        entries.sort_unstable_by_key(|(k, _)| *k);
+        entries.into_iter().map(|(k, v)| (self.step_codec.unpack(k), v)).collect()
+    }
+}

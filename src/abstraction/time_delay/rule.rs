@@ -1,0 +1,463 @@
+//! One sampling period of the time-delay system eq. (21), over-approximated. The sound rule
+//! (THEORY.md 9.5, 9.10 (b)) sees the newest knot's cell, the applied input and the level of the
+//! oldest history segment, which bounds the delayed term `alpha x_j(s - Theta)` over the whole
+//! period; it returns the successor cells and the level of the new history segment (the range of
+//! `x_j` over the reach tube). The paper's rule (eq. (17) as printed, UNSOUND, THEORY.md 7.11)
+//! sees every knot cell and the chosen input.
+
+use nalgebra::DMatrix;
+
+use crate::abstraction::inputs::InputId;
+use crate::abstraction::overapprox::{Overapproximation, Successors};
+use crate::abstraction::time_delay::levels::{Level, LevelLattice};
+use crate::abstraction::time_delay::params::DelaySteps;
+use crate::abstraction::time_delay::spline::Hats;
+use crate::error::{Error, Result};
+use crate::math::{BoxN, LinearGrowth, Rk4};
+use crate::model::Dynamics;
+use crate::space::grid::CellId;
+
+/// What one period does from a cell (and, for the sound rule, an applied input and a level).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepResult {
+    /// The successor cells, or inadmissible.
+    pub successors: Successors,
+    /// The over-approximation of the state at the period's end.
+    pub reach: BoxN,
+    /// The new history segment's level (sound rule with Theta > 0).
+    pub new_level: Option<Level>,
+    /// The range of the delayed component over the reach tube, before rounding onto the level.
+    pub tube: Option<(f64, f64)>,
+}
+
+/// The delayed system's instantaneous part: `f(x, u)` plus, when Theta = 0, the term
+/// `alpha x_j(t)` (which then is no delay at all: it changes the damping, and the growth matrix
+/// gains `alpha` on its diagonal, signed as Thm. VIII.5 requires). With Theta > 0 it is `f`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DelayedDynamics<D> {
+    inner: D,
+    instant_gain: f64,
+    component: usize,
+}
+
+impl<D: Dynamics> DelayedDynamics<D> {
+    /// The instantaneous dynamics of eq. (21) with the delays `steps`.
+    pub fn new(inner: D, steps: &DelaySteps) -> Self {
+        let instant_gain = if steps.n_segments == 0 { steps.gain } else { 0.0 };
+        DelayedDynamics { inner, instant_gain, component: steps.component }
+    }
+}
+
+impl<D: Dynamics> Dynamics for DelayedDynamics<D> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn state_dim(&self) -> usize {
+        self.inner.state_dim()
+    }
+
+    fn input_dim(&self) -> usize {
+        self.inner.input_dim()
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.inner.rhs(x, u, dx);
+        if self.instant_gain != 0.0 {
+            dx[self.component] += self.instant_gain * x[self.component];
+        }
+    }
+
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+        let mut l = self.inner.growth_matrix(u);
+        if self.instant_gain != 0.0 && self.component < l.nrows() {
+            l[(self.component, self.component)] += self.instant_gain;
+        }
+        l
+    }
+
+    fn derivative_bound(&self, region: &BoxN, u: &[f64]) -> Option<Vec<f64>> {
+        let mut b = self.inner.derivative_bound(region, u)?;
+        let j = self.component;
+        b[j] += self.instant_gain.abs() * region.lo[j].abs().max(region.hi[j].abs());
+        Some(b)
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        self.inner.parameters()
+    }
+}
+
+/// The growth maps of one (applied input, delayed-term half-width): over the period and over one
+/// RK4 substep (for the tube).
+struct Growth {
+    period: LinearGrowth,
+    substep: LinearGrowth,
+}
+
+/// The sound rule of THEORY.md 9.5 with the reach tube of 9.10 (b).
+pub struct SoundRule<'a> {
+    over: &'a Overapproximation<'a>,
+    steps: DelaySteps,
+    lattice: LevelLattice,
+    /// Per input, `L(u)`.
+    growth_matrices: Vec<DMatrix<f64>>,
+}
+
+/// The delayed term's interval `alpha · [lo, hi]` as its midpoint and half-width.
+fn scaled_interval(gain: f64, (lo, hi): (f64, f64)) -> (f64, f64) {
+    let (a, b) = (gain * lo, gain * hi);
+    (0.5 * (a + b), 0.5 * (a - b).abs())
+}
+
+impl<'a> SoundRule<'a> {
+    /// The rule on the over-approximation of the instantaneous dynamics ([`DelayedDynamics`]).
+    /// Needs the Metzler growth bound and a derivative bound of the system.
+    pub fn new(over: &'a Overapproximation<'a>, steps: DelaySteps, lattice: LevelLattice) -> Result<Self> {
+        let dynamics = over.dynamics();
+        let probe = over.partition().domain();
+        let u0 = over.inputs().input(InputId(0));
+        if steps.n_segments > 0 && dynamics.derivative_bound(&probe, u0).is_none() {
+            return Err(Error::invalid(
+                "delay_model",
+                format!(
+                    "the system `{}` gives no derivative bound, which the reach tube needs",
+                    dynamics.name()
+                ),
+            ));
+        }
+        let growth_matrices =
+            over.inputs().input_ids().map(|u| dynamics.growth_matrix(over.inputs().input(u))).collect();
+        Ok(SoundRule { over, steps, lattice, growth_matrices })
+    }
+
+    /// The over-approximation it refines.
+    pub fn over(&self) -> &Overapproximation<'a> {
+        self.over
+    }
+
+    /// The delayed component j.
+    pub fn component(&self) -> usize {
+        self.steps.component
+    }
+
+    fn growth(&self, applied: InputId, half_width: f64) -> Growth {
+        let params = self.over.params();
+        let mut w = params.disturbance.clone();
+        w[self.steps.component] += half_width;
+        let l = &self.growth_matrices[applied.index()];
+        let substep = params.tau_secs / params.nominal_substeps as f64;
+        Growth {
+            period: LinearGrowth::new(l, &w, params.tau_secs),
+            substep: LinearGrowth::new(l, &w, substep),
+        }
+    }
+
+    /// One period from `cell` under the applied input, with the oldest segment's level (`None`
+    /// exactly when Theta = 0). With Theta = 0 this is the delay-free reach box of the
+    /// instantaneous dynamics.
+    pub fn step(
+        &self,
+        cell: CellId,
+        applied: InputId,
+        level: Option<Level>,
+        rk4: &mut Rk4,
+    ) -> Result<StepResult> {
+        let cell = self.over.partition().cell(cell);
+        let Some(level) = level else {
+            let reach = self.over.reach_box(&cell, applied, rk4)?;
+            let successors = self.over.successors(&reach);
+            return Ok(StepResult { successors, reach, new_level: None, tube: None });
+        };
+        let params = self.over.params();
+        let interval = self.lattice.interval(level);
+        let (delayed_mid, delayed_half) = scaled_interval(self.steps.gain, interval);
+        let growth = self.growth(applied, delayed_half);
+        let start = self.over.nominal_start(&cell);
+        let r0 = self.over.initial_radius(&cell, &start);
+        let path = self.nominal_path(cell.id, &start, applied, delayed_mid, rk4)?;
+        let margin = params.integration_margin;
+        let end = path.last().unwrap_or(&start);
+        let radius: Vec<f64> = growth.period.apply(&r0).into_iter().map(|r| r + margin).collect();
+        let reach = BoxN::around(end, &radius);
+        let tube = self.tube_range(&path, &r0, &growth, applied, interval)?;
+        let new_level = Some(self.lattice.round_outward(tube.0, tube.1)?);
+        let successors = self.over.successors(&reach);
+        Ok(StepResult { successors, reach, new_level, tube: Some(tube) })
+    }
+
+    /// The nominal solution of `x' = f(x, u) + m e_j` at every substep end, from `start`
+    /// (`path[0]` is the start). With `m = 0` the end point equals the delay-free nominal.
+    fn nominal_path(
+        &self,
+        cell: CellId,
+        start: &[f64],
+        applied: InputId,
+        delayed_mid: f64,
+        rk4: &mut Rk4,
+    ) -> Result<Vec<Vec<f64>>> {
+        let params = self.over.params();
+        let dynamics = self.over.dynamics();
+        let u = self.over.inputs().input(applied);
+        let j = self.steps.component;
+        let n = params.nominal_substeps;
+        let h = params.tau_secs / n as f64;
+        let mut x = start.to_vec();
+        let mut path = Vec::with_capacity(n + 1);
+        path.push(x.clone());
+        for k in 1..=n {
+            rk4.integrate(
+                |x, dx| {
+                    dynamics.rhs(x, u, dx);
+                    if delayed_mid != 0.0 {
+                        dx[j] += delayed_mid;
+                    }
+                },
+                &mut x,
+                h,
+                1,
+            );
+            if x.iter().any(|v| !v.is_finite()) {
+                let (x, u, t_secs) = (start.to_vec(), u.to_vec(), k as f64 * h);
+                return Err(Error::NonFinite { file: None, cell: Some(u64::from(cell.0)), x, u, t_secs });
+            }
+            path.push(x.clone());
+        }
+        Ok(path)
+    }
+
+    /// The range of `x_j` over the reach tube: the hull of the substep boxes `path[i] ± r(s_i)`,
+    /// widened by `h B_j / 2` for the motion between substeps, where `B` bounds `|x'|` on a box
+    /// `H + δ` that provably contains the tube (first-exit argument: `h B(H + δ) < δ`).
+    fn tube_range(
+        &self,
+        path: &[Vec<f64>],
+        r0: &[f64],
+        growth: &Growth,
+        applied: InputId,
+        interval: (f64, f64),
+    ) -> Result<(f64, f64)> {
+        let params = self.over.params();
+        let n = r0.len();
+        let j = self.steps.component;
+        let margin = params.integration_margin;
+        let mut hull = BoxN::new(vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
+        let mut r = r0.to_vec();
+        for (i, x) in path.iter().enumerate() {
+            if i > 0 {
+                r = growth.substep.apply(&r);
+            }
+            for k in 0..n {
+                hull.lo[k] = hull.lo[k].min(x[k] - r[k] - margin);
+                hull.hi[k] = hull.hi[k].max(x[k] + r[k] + margin);
+            }
+        }
+        let h = params.tau_secs / params.nominal_substeps as f64;
+        let delayed_max = self.steps.gain.abs() * interval.0.abs().max(interval.1.abs());
+        let bound = |b: &BoxN| -> Option<Vec<f64>> {
+            let u = self.over.inputs().input(applied);
+            let mut v = self.over.dynamics().derivative_bound(b, u)?;
+            for (k, vk) in v.iter_mut().enumerate() {
+                *vk += params.disturbance[k] + if k == j { delayed_max } else { 0.0 };
+            }
+            Some(v)
+        };
+        let no_enclosure = || {
+            Error::invalid(
+                "nominal_substeps",
+                "the reach tube between RK4 substeps could not be enclosed; use more substeps",
+            )
+        };
+        // Iterate delta <- 2 h B(H + delta) until h B(H + delta) < delta: the components are
+        // coupled (x1' = x2), so delta grows to a fixed point in a few rounds for small h.
+        let mut delta = vec![0.0; n];
+        for _ in 0..32 {
+            let widened = BoxN::new(
+                hull.lo.iter().zip(&delta).map(|(l, d)| l - d).collect(),
+                hull.hi.iter().zip(&delta).map(|(u, d)| u + d).collect(),
+            );
+            let b = bound(&widened).ok_or_else(no_enclosure)?;
+            if b.iter().zip(&delta).all(|(b, d)| h * b < *d || *b == 0.0) {
+                let spread = 0.5 * h * b[j];
+                return Ok((hull.lo[j] - spread, hull.hi[j] + spread));
+            }
+            delta = b.iter().map(|b| 2.0 * h * b).collect();
+        }
+        Err(no_enclosure())
+    }
+}
+
+/// Eq. (17) as printed (THEORY.md 7.11): UNSOUND, for comparison only.
+pub struct PaperRule<'a> {
+    over: &'a Overapproximation<'a>,
+    steps: DelaySteps,
+    lipschitz: f64,
+}
+
+impl<'a> PaperRule<'a> {
+    /// The rule with the paper's `L2`.
+    pub fn new(over: &'a Overapproximation<'a>, steps: DelaySteps, lipschitz: f64) -> Result<Self> {
+        if !(lipschitz >= 0.0 && lipschitz.is_finite()) {
+            return Err(Error::invalid(
+                "lipschitz",
+                format!("must be non-negative and finite, got {lipschitz}"),
+            ));
+        }
+        Ok(PaperRule { over, steps, lipschitz })
+    }
+
+    /// The over-approximation whose partition, inputs and overflow it uses.
+    pub fn over(&self) -> &Overapproximation<'a> {
+        self.over
+    }
+
+    /// `theta2`: the largest zoom step `Lambda delta` of the knot cells, 0 for unrefined cells.
+    fn theta2(&self, knots: &[CellId]) -> f64 {
+        let partition = self.over.partition();
+        knots
+            .iter()
+            .filter_map(|c| partition.cell(*c).zoom_parent)
+            .filter_map(|g| partition.refined().iter().find(|r| r.parent == g))
+            .map(|r| r.lambda_delta)
+            .fold(0.0, f64::max)
+    }
+
+    /// One period from the knot cells (oldest first, the newest last) under the chosen input:
+    /// the DDE from the spline of the knots' q, radius `2 theta2 e^{L2 tau}` in every component.
+    pub fn step(&self, knots: &[CellId], input: InputId, rk4: &mut Rk4) -> Result<StepResult> {
+        let params = self.over.params();
+        let partition = self.over.partition();
+        let qs: Vec<Vec<f64>> = knots.iter().map(|c| partition.cell(*c).q).collect();
+        let j = self.steps.component;
+        let tau = params.tau_secs;
+        let theta = self.steps.n_segments as f64 * tau;
+        let hats = Hats { start_secs: -theta, spacing_secs: tau, n_knots: qs.len() };
+        let history: Vec<f64> = qs.iter().map(|q| q[j]).collect();
+        let u = self.over.inputs().input(input);
+        let dynamics = self.over.dynamics();
+        let gain = self.steps.gain;
+        let start = qs.last().cloned().unwrap_or_default();
+        let mut x = start.clone();
+        let n = params.nominal_substeps;
+        let h = tau / n as f64;
+        for k in 0..n {
+            rk4.step_timed(
+                |t, x, dx| {
+                    dynamics.rhs(x, u, dx);
+                    // With Theta = 0 the instantaneous dynamics already hold alpha x_j(t).
+                    if self.steps.n_segments > 0 {
+                        dx[j] += gain * hats.interpolate(&history, t - theta);
+                    }
+                },
+                k as f64 * h,
+                &mut x,
+                h,
+            );
+            if x.iter().any(|v| !v.is_finite()) {
+                let cell = knots.last().map(|c| u64::from(c.0));
+                let t_secs = (k + 1) as f64 * h;
+                return Err(Error::NonFinite { file: None, cell, x: start, u: u.to_vec(), t_secs });
+            }
+        }
+        let radius = 2.0 * self.theta2(knots) * (self.lipschitz * tau).exp() + params.integration_margin;
+        let reach = BoxN::around(&x, &vec![radius; x.len()]);
+        let successors = self.over.successors(&reach);
+        Ok(StepResult { successors, reach, new_level: None, tube: None })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::abstraction::{AbstractionParams, GrowthBound, InputSet, Integration, NominalStart, Overflow};
+    use crate::model::Arm;
+    use crate::space::grid::Partition;
+    use crate::space::quantize::{CellSet, Logarithmic, Quantizer};
+
+    fn paper_world() -> (Partition, InputSet, AbstractionParams) {
+        let q = Quantizer::Logarithmic(Logarithmic::from_eta_a(0.2, 0.4).expect("valid"));
+        let axis = q.axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
+        let partition = Partition::new(vec![axis.clone(), axis]).expect("partition");
+        let u = Quantizer::uniform(0.2).expect("valid").axis(-2.5, 2.5, CellSet::LevelsInX).expect("axis");
+        let params = AbstractionParams {
+            tau_secs: 0.2,
+            nominal_substeps: 20,
+            nominal_start: NominalStart::Centre,
+            growth_bound: GrowthBound::Metzler,
+            overflow: Overflow::Inadmissible,
+            disturbance: vec![0.0, 0.0],
+            integration_margin: 1e-6,
+            invariant_coordinates: Vec::new(),
+            skip_avoided_cells: false,
+            integration: Integration::Rk4,
+        };
+        (partition, InputSet::product(&[u]).expect("inputs"), params)
+    }
+
+    fn steps(n_segments: usize, gain: f64) -> DelaySteps {
+        DelaySteps { n_segments, n_pending: 0, gain, component: 1 }
+    }
+
+    /// With alpha = 0 the sound rule's box is the delay-free reach box, bit for bit.
+    #[test]
+    fn zero_gain_gives_the_delay_free_box() {
+        let (p, inputs, params) = paper_world();
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("over");
+        let lattice = LevelLattice::new(0.1).expect("lattice");
+        let rule = SoundRule::new(&over, steps(1, 0.0), lattice).expect("rule");
+        let mut rk4 = Rk4::new(2);
+        for c in [0u32, 12, 17] {
+            for u in [0u32, 12, 24] {
+                let level = lattice.round_outward(-0.3, 0.5).expect("level");
+                let got = rule.step(CellId(c), InputId(u), Some(level), &mut rk4).expect("step");
+                let expected = over.reach_box(&p.cell(CellId(c)), InputId(u), &mut rk4).expect("box");
+                assert_eq!(got.reach, expected, "cell {c} input {u}");
+            }
+        }
+    }
+
+    /// The tube contains the period's start and end ranges of x2 and widens with the delayed
+    /// term's interval.
+    #[test]
+    fn tube_contains_the_reach_box_and_grows_with_the_delayed_interval() {
+        let (p, inputs, params) = paper_world();
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("over");
+        let lattice = LevelLattice::new(0.1).expect("lattice");
+        let rule = SoundRule::new(&over, steps(1, 0.5), lattice).expect("rule");
+        let mut rk4 = Rk4::new(2);
+        let cell = p.cell(CellId(12));
+        let narrow = lattice.round_outward(0.0, 0.1).expect("level");
+        let wide = lattice.round_outward(-0.9, 0.9).expect("level");
+        let a = rule.step(CellId(12), InputId(12), Some(narrow), &mut rk4).expect("step");
+        let b = rule.step(CellId(12), InputId(12), Some(wide), &mut rk4).expect("step");
+        let (lo, hi) = a.tube.expect("tube");
+        assert!(lo <= cell.lo[1] && hi >= cell.hi[1], "start range in the tube: {lo} {hi}");
+        assert!(lo <= a.reach.lo[1] && hi >= a.reach.hi[1], "end range in the tube");
+        let (lo_b, hi_b) = b.tube.expect("tube");
+        assert!(lo_b < lo || hi_b > hi);
+        assert!(b.reach.hi[1] - b.reach.lo[1] > a.reach.hi[1] - a.reach.lo[1]);
+    }
+
+    /// Theta = 0: alpha x2(t) lowers the damping to l - alpha, exactly.
+    #[test]
+    fn instantaneous_term_is_a_damping_change() {
+        let dynamics = DelayedDynamics::new(Arm::PAPER, &steps(0, 0.5));
+        let mut a = [0.0; 2];
+        let mut b = [0.0; 2];
+        dynamics.rhs(&[0.3, 0.7], &[1.0], &mut a);
+        Arm { m: 1.96, l: 1.0 }.rhs(&[0.3, 0.7], &[1.0], &mut b);
+        assert!((a[1] - b[1]).abs() < 1e-15 && a[0] == b[0]);
+        assert_eq!(dynamics.growth_matrix(&[0.0])[(1, 1)], -1.0);
+    }
+
+    /// Eq. (17) with unrefined knot cells has theta2 = 0: a point, whatever the cells' size.
+    #[test]
+    fn paper_rule_degenerates_to_a_point_on_unrefined_cells() {
+        let (p, inputs, params) = paper_world();
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("over");
+        let rule = PaperRule::new(&over, steps(1, 0.2), 6.0).expect("rule");
+        let got = rule.step(&[CellId(12), CellId(12)], InputId(12), &mut Rk4::new(2)).expect("step");
+        let width = got.reach.hi[0] - got.reach.lo[0];
+        assert!(width < 1e-5, "{width}");
+    }
+}

@@ -1,0 +1,308 @@
+//! The SCOTS v0.2 benchmarks (`BENCHMARKS.md`): the vehicle (reach-avoid) and the DC-DC
+//! converter (safety), built with SCOTS's conventions and again with the sound default margin,
+//! beside the counts and times SCOTS reaches on a machine of this project. The times of SCOTS
+//! are reference figures from `BENCHMARKS.md`, not measured here; `../shared/tools/
+//! scots-side-by-side.sh` measures both in one sitting.
+
+use std::path::Path;
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::abstraction::invariance::ClassMotions;
+use crate::error::{Error, Result};
+use crate::job::synthesize::{skipped_cells, synthesize, world_spec};
+use crate::math::Rk4;
+use crate::space::grid::CellId;
+use crate::world::World;
+
+/// A SCOTS v0.2 benchmark and the figures `BENCHMARKS.md` gives for SCOTS on a machine of this
+/// project (sparse store, g++ -O3, one thread).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ScotsFigures {
+    /// Cells.
+    pub cells: usize,
+    /// Inputs.
+    pub inputs: usize,
+    /// Transitions from cells outside the obstacles (SCOTS gives obstacle cells none).
+    pub transitions: usize,
+    /// Winning cells, as `WinningDomain::get_size()` counts them (outside the target).
+    pub winning_cells: usize,
+    /// SCOTS's abstraction time, s (reference).
+    pub abstraction_secs: f64,
+    /// SCOTS's synthesis time, s (reference).
+    pub synthesis_secs: f64,
+}
+
+/// A benchmark: the shipped world and SCOTS's figures for it.
+#[derive(Debug, Clone, Copy)]
+pub struct Benchmark {
+    /// The shipped world file.
+    pub path: &'static str,
+    /// Its text, built in.
+    pub text: &'static str,
+    /// SCOTS's figures.
+    pub scots: ScotsFigures,
+    /// Whether SCOTS's example skips the avoided cells (passes `avoid` to the abstraction).
+    pub skip_avoided_cells: bool,
+}
+
+/// The benchmarks, in the order `bench` runs them.
+pub const BENCHMARKS: [Benchmark; 2] = [
+    Benchmark {
+        path: "worlds/scots-dcdc.toml",
+        text: include_str!("../../worlds/scots-dcdc.toml"),
+        scots: ScotsFigures {
+            cells: 639_200,
+            inputs: 2,
+            transitions: 3_782_927,
+            winning_cells: 593_089,
+            abstraction_secs: 0.27,
+            synthesis_secs: 0.006,
+        },
+        skip_avoided_cells: false,
+    },
+    Benchmark {
+        path: "worlds/scots-vehicle.toml",
+        text: include_str!("../../worlds/scots-vehicle.toml"),
+        scots: ScotsFigures {
+            cells: 91_035,
+            inputs: 49,
+            transitions: 35_772_302,
+            winning_cells: 48_018,
+            abstraction_secs: 2.62,
+            synthesis_secs: 0.23,
+        },
+        skip_avoided_cells: true,
+    },
+];
+
+/// The integration margin of the bench's sound variant: the default of world files.
+pub const SOUND_MARGIN: f64 = crate::world::DEFAULT_INTEGRATION_MARGIN;
+
+/// Which counts equal SCOTS's.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct EqualToScots {
+    /// Cells.
+    pub cells: bool,
+    /// Inputs.
+    pub inputs: bool,
+    /// Transitions outside the obstacles.
+    pub transitions: bool,
+    /// Winning cells as SCOTS counts them (outside the target for a reach game).
+    pub winning_cells: bool,
+}
+
+impl EqualToScots {
+    /// The names of the counts that differ.
+    pub fn differing(&self) -> Vec<&'static str> {
+        [
+            ("cells", self.cells),
+            ("inputs", self.inputs),
+            ("transitions", self.transitions),
+            ("winning_cells", self.winning_cells),
+        ]
+        .into_iter()
+        .filter(|(_, equal)| !equal)
+        .map(|(name, _)| name)
+        .collect()
+    }
+}
+
+/// Build and synthesis seconds of one run.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Timing {
+    /// Abstraction seconds.
+    pub build_secs: f64,
+    /// Synthesis seconds.
+    pub synth_secs: f64,
+}
+
+/// One benchmark built one way.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BenchRow {
+    /// The world's name.
+    pub benchmark: String,
+    /// `scots` (SCOTS's margin), `scots-invariant` (and one integration per class of cells that
+    /// differ only in the invariant coordinates) or `sound` (the default margin).
+    pub variant: &'static str,
+    /// The integration margin used.
+    pub integration_margin: f64,
+    /// The invariant coordinates used (empty: every cell integrated).
+    pub invariant_coordinates: Vec<usize>,
+    /// Cells.
+    pub cells: usize,
+    /// Inputs.
+    pub inputs: usize,
+    /// Transitions (the obstacle cells, which SCOTS skips too, have none).
+    pub transitions: usize,
+    /// Winning cells (the first mode), target cells included.
+    pub winning_cells: usize,
+    /// Winning cells outside the target: what SCOTS's `WinningDomain::get_size()` counts, since
+    /// its reachability solver marks target cells with no input.
+    pub winning_cells_outside_target: usize,
+    /// Abstraction seconds, on `threads` threads.
+    pub build_secs: f64,
+    /// Synthesis seconds, on `threads` threads.
+    pub synth_secs: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// The same run on one thread, when `threads` > 1.
+    pub one_thread: Option<Timing>,
+    /// Transitions stored per second of build.
+    pub transitions_per_sec: f64,
+    /// Seconds of the nominal integrations and growth bounds alone, storing nothing (on
+    /// `threads` threads): the floor of any build that integrates as this one does.
+    pub floor_secs: f64,
+    /// `build_secs / floor_secs`.
+    pub overhead: f64,
+    /// Store bytes.
+    pub store_bytes: usize,
+    /// Store bytes per transition.
+    pub store_bytes_per_transition: f64,
+    /// Peak resident memory of the process during this row, bytes (Linux only).
+    pub peak_resident_bytes: Option<u64>,
+    /// Which counts equal SCOTS's.
+    pub equal_to_scots: EqualToScots,
+    /// SCOTS's figures.
+    pub scots: ScotsFigures,
+    /// SCOTS's reference total (abstraction plus synthesis) over this row's total: above 1,
+    /// faster than the reference figures (not measured in this run; the side-by-side script
+    /// measures both).
+    pub reference_speedup: f64,
+}
+
+/// The variants of a benchmark: SCOTS's margin, the same with the system's invariant
+/// coordinates when it declares any, and the sound margin. Each skips the avoided cells where
+/// SCOTS's example does (the vehicle's obstacles).
+fn variants(shipped: &World, skip_avoided_cells: bool) -> Vec<(&'static str, World)> {
+    let mut scots = shipped.clone();
+    scots.abstraction.skip_avoided_cells = skip_avoided_cells;
+    let mut out = vec![("scots", scots.clone())];
+    let invariant = shipped.system.dynamics().invariant_coordinates();
+    if !invariant.is_empty() {
+        let mut w = scots.clone();
+        w.abstraction.invariant_coordinates = invariant;
+        out.push(("scots-invariant", w));
+    }
+    let mut sound = scots;
+    sound.abstraction.integration_margin = SOUND_MARGIN;
+    out.push(("sound", sound));
+    out
+}
+
+/// Seconds of the work no build can avoid: the nominal integration and the growth bound of
+/// every pair it builds (of every class and input, with invariant coordinates), by the build's
+/// own allocation-free [`Overapproximation::reach_bounds`](crate::abstraction::Overapproximation::reach_bounds), storing nothing.
+pub fn floor_secs(world: &World) -> Result<f64> {
+    let over = crate::job::synthesize::overapproximation(world)?;
+    let start = Instant::now();
+    let invariant = &world.abstraction.invariant_coordinates;
+    if !invariant.is_empty() {
+        std::hint::black_box(ClassMotions::new(&over, invariant)?);
+        return Ok(start.elapsed().as_secs_f64());
+    }
+    let skip = skipped_cells(world);
+    let dim = world.partition.dim();
+    let sum: f64 = (0..world.partition.n_cells() as u32)
+        .into_par_iter()
+        .filter(|c| skip.get(*c as usize) != Some(&true))
+        .map_init(
+            || (Rk4::new(dim), world.partition.cell(CellId(0)), vec![0.0; dim], vec![0.0; dim]),
+            |(rk4, cell, lo, hi), c| -> Result<f64> {
+                world.partition.cell_into(CellId(c), cell);
+                let mut sum = 0.0;
+                for input in world.inputs.input_ids() {
+                    over.reach_bounds(cell, input, rk4, lo, hi)?;
+                    sum += hi[0];
+                }
+                Ok(sum)
+            },
+        )
+        .try_reduce(|| 0.0, |a, b| Ok(a + b))?;
+    std::hint::black_box(sum);
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Builds and solves one benchmark world, once on the current threads and, when there are
+/// several, once on one.
+fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<BenchRow> {
+    crate::budget::reset_peak_resident();
+    let s = synthesize(world)?;
+    let peak_resident_bytes = crate::budget::peak_resident_bytes();
+    let a = s.abstraction().stats().clone();
+    let synthesis = s.controller.stats();
+    let target = world_spec(world)?.rounded.targets.first();
+    let winning_cells_outside_target = world
+        .partition
+        .cell_ids()
+        .filter(|c| s.controller.value(0, *c).is_some() && !target.is_some_and(|t| t[c.index()]))
+        .count();
+    drop(s);
+    let one_thread = if rayon::current_num_threads() > 1 { Some(one_thread_timing(world)?) } else { None };
+    let floor_secs = floor_secs(world)?;
+    let winning_reported =
+        if target.is_some() { winning_cells_outside_target } else { synthesis.winning_cells };
+    Ok(BenchRow {
+        benchmark: world.name.clone(),
+        variant,
+        integration_margin: world.abstraction.integration_margin,
+        invariant_coordinates: world.abstraction.invariant_coordinates.clone(),
+        cells: a.cells,
+        inputs: a.inputs,
+        transitions: a.transitions,
+        winning_cells: synthesis.winning_cells,
+        winning_cells_outside_target,
+        build_secs: a.build_secs,
+        synth_secs: synthesis.synth_secs,
+        threads: a.threads,
+        one_thread,
+        transitions_per_sec: a.transitions as f64 / a.build_secs.max(1e-12),
+        floor_secs,
+        overhead: a.build_secs / floor_secs.max(1e-12),
+        store_bytes: a.store_bytes,
+        store_bytes_per_transition: a.store_bytes as f64 / a.transitions.max(1) as f64,
+        peak_resident_bytes,
+        equal_to_scots: EqualToScots {
+            cells: a.cells == scots.cells,
+            inputs: a.inputs == scots.inputs,
+            transitions: a.transitions == scots.transitions,
+            winning_cells: winning_reported == scots.winning_cells,
+        },
+        scots: *scots,
+        reference_speedup: (scots.abstraction_secs + scots.synthesis_secs)
+            / (a.build_secs + synthesis.synth_secs).max(1e-12),
+    })
+}
+
+/// Build and synthesis seconds in a one-thread pool.
+fn one_thread_timing(world: &World) -> Result<Timing> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| Error::invalid("threads", e.to_string()))?;
+    let s = pool.install(|| synthesize(world))?;
+    Ok(Timing { build_secs: s.abstraction().stats().build_secs, synth_secs: s.controller.stats().synth_secs })
+}
+
+/// Runs every variant of every benchmark.
+///
+/// After a stop request ([`crate::interrupt`]) it returns the rows finished until then.
+pub fn bench() -> Result<Vec<BenchRow>> {
+    let mut rows = Vec::new();
+    for b in &BENCHMARKS {
+        let shipped = World::parse(b.text, Path::new(b.path))?;
+        for (variant, world) in variants(&shipped, b.skip_avoided_cells) {
+            match row(&world, variant, &b.scots) {
+                Ok(r) => rows.push(r),
+                Err(Error::Interrupted { .. }) => return Ok(rows),
+                Err(e) => return Err(e),
+            }
+            if crate::interrupt::requested() {
+                return Ok(rows);
+            }
+        }
+    }
+    Ok(rows)
+}

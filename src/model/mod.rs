@@ -1,0 +1,682 @@
+//! Systems `x' = f(x, u)` with what a sound abstraction needs from them: the vector field and a
+//! growth-bound matrix. Built in: the robotic arm of the paper's Section 6 (eq. (18)–(19)), and
+//! the vehicle and DC-DC converter of the SCOTS benchmarks (`BENCHMARKS.md`). A user
+//! of the library implements [`Dynamics`] for their own system. Knows nothing about cells.
+
+pub mod delays;
+pub mod enclosure;
+
+use std::ops::{Add, Mul, Sub};
+
+use nalgebra::DMatrix;
+
+use crate::math::interval::Interval;
+use crate::math::{BoxN, Rk4, SplitMix64, rk4_fixed};
+
+/// A continuous-time control system `x' = f(x, u)`, `x ∈ R^n`, `u ∈ R^m`.
+pub trait Dynamics: Send + Sync {
+    /// A short name, used in exports and reports.
+    fn name(&self) -> &str;
+
+    /// State dimension n.
+    fn state_dim(&self) -> usize;
+
+    /// Input dimension m.
+    fn input_dim(&self) -> usize;
+
+    /// Writes `f(x, u)` into `dx`.
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]);
+
+    /// The flow `x(duration)` of `x' = f(x, u)` from `x` under the constant input `u`, by
+    /// `substeps` equal RK4 steps, in place. A system may override it with a specialised
+    /// integrator (fixed dimension, terms that depend only on `u` computed once) that performs
+    /// the same operations in the same order, so that the result is the same bit for bit.
+    fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, rk4: &mut Rk4) {
+        rk4.integrate(|x, dx| self.rhs(x, u, dx), x, duration_secs, substeps);
+    }
+
+    /// The state coordinates that `f` does not depend on, and whose growth matrix does not either
+    /// (the vehicle's position): a translation along them moves every solution alike. None by
+    /// default; a world may then declare them (`abstraction.invariant_coordinates`).
+    fn invariant_coordinates(&self) -> Vec<usize> {
+        Vec::new()
+    }
+
+    /// A Metzler matrix `L(u)` with `L_ii >= ∂f_i/∂x_i` and `L_ij >= |∂f_i/∂x_j|` (i ≠ j) on a
+    /// convex set containing every solution over one sampling period that starts in the domain
+    /// (Reissig, Weber & Rungger 2017, Thm. VIII.5). The growth bound is then
+    /// `r(tau) = e^{L tau} r0 + ∫_0^tau e^{L s} w ds`.
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64>;
+
+    /// A bound `B` with `|f_i(x, u)| <= B_i` for every `x` in `region`, by interval evaluation
+    /// (not sampling), or `None` if the system provides none. The time-delay model needs it to
+    /// bound the motion between RK4 substeps of its reach tube (THEORY.md 9.4, 9.10 (b)).
+    fn derivative_bound(&self, region: &BoxN, u: &[f64]) -> Option<Vec<f64>> {
+        let _ = (region, u);
+        None
+    }
+
+    /// An interval extension of `f` with outward rounding: a box holding `f(y, u)` for every `y`
+    /// in the box `x`, or `None` if the system provides none. With
+    /// [`Dynamics::second_derivative_enclosure`] it lets `abstraction.integration = "validated"`
+    /// enclose the nominal solution ([`enclosure`]).
+    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let _ = (x, u);
+        None
+    }
+
+    /// An interval extension of `x'' = J_f(x) f(x, u)` over the box `x`, or `None`.
+    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let _ = (x, u);
+        None
+    }
+
+    /// The system's parameters, by name, for exports and reports.
+    fn parameters(&self) -> Vec<(String, f64)>;
+}
+
+/// A reference to a system is the system.
+impl<D: Dynamics + ?Sized> Dynamics for &D {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+
+    fn state_dim(&self) -> usize {
+        (**self).state_dim()
+    }
+
+    fn input_dim(&self) -> usize {
+        (**self).input_dim()
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        (**self).rhs(x, u, dx)
+    }
+
+    fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, rk4: &mut Rk4) {
+        (**self).flow(x, u, duration_secs, substeps, rk4)
+    }
+
+    fn invariant_coordinates(&self) -> Vec<usize> {
+        (**self).invariant_coordinates()
+    }
+
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+        (**self).growth_matrix(u)
+    }
+
+    fn derivative_bound(&self, region: &BoxN, u: &[f64]) -> Option<Vec<f64>> {
+        (**self).derivative_bound(region, u)
+    }
+
+    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        (**self).vector_field_enclosure(x, u)
+    }
+
+    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        (**self).second_derivative_enclosure(x, u)
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        (**self).parameters()
+    }
+}
+
+/// `sup |sin x|` over `[lo, hi]`: 1 if the interval contains an odd multiple of pi/2, else the
+/// larger end value.
+pub fn sup_abs_sin(lo: f64, hi: f64) -> f64 {
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    // The first odd multiple of pi/2 at or above lo.
+    let k = ((lo / half_pi - 1.0) / 2.0).ceil();
+    let peak = (2.0 * k + 1.0) * half_pi;
+    // The margin keeps the bound sound when the computed peak rounds above a true peak <= hi.
+    if peak <= hi + 1e-12 || !(lo.is_finite() && hi.is_finite()) {
+        1.0
+    } else {
+        lo.sin().abs().max(hi.sin().abs())
+    }
+}
+
+/// The robotic arm (pendulum) of Section 6: `x1' = x2`, `x2' = -m sin x1 - l x2 + u`, with `x1`
+/// the joint angle in rad (0 hanging down), `x2` the angular velocity in rad/s, `u` the input
+/// torque divided by the inertia about the pivot (rad/s^2), `m` the gravity coefficient
+/// (1/s^2) and `l` the viscous damping coefficient (1/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arm {
+    /// Gravity coefficient `m = m_link g L_c / I_pivot`, 1/s^2.
+    pub m: f64,
+    /// Damping coefficient `l = b / I_pivot`, 1/s.
+    pub l: f64,
+}
+
+impl Arm {
+    /// The paper's arm, `m = 1.96`, `l = 1.5`.
+    pub const PAPER: Arm = Arm { m: 1.96, l: 1.5 };
+}
+
+impl Dynamics for Arm {
+    fn name(&self) -> &str {
+        "arm"
+    }
+
+    fn state_dim(&self) -> usize {
+        2
+    }
+
+    fn input_dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        dx[0] = x[1];
+        dx[1] = -self.m * x[0].sin() - self.l * x[1] + u[0];
+    }
+
+    fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
+        let (m, l, u) = (self.m, self.l, u[0]);
+        let mut s = [x[0], x[1]];
+        rk4_fixed(
+            |x, dx| {
+                dx[0] = x[1];
+                dx[1] = -m * x[0].sin() - l * x[1] + u;
+            },
+            &mut s,
+            duration_secs,
+            substeps,
+        );
+        x.copy_from_slice(&s);
+    }
+
+    /// `L_M = [[0, 1], [m, -l]]`: `|∂f2/∂x1| = m |cos x1| <= m` holds globally, so no a priori
+    /// enclosure is needed (THEORY.md 7.7).
+    fn growth_matrix(&self, _u: &[f64]) -> DMatrix<f64> {
+        DMatrix::from_row_slice(2, 2, &[0.0, 1.0, self.m.abs(), -self.l])
+    }
+
+    /// `|x2| <= max(|lo2|, |hi2|)` and `|f2| <= |m| sup|sin x1| + |l| sup|x2| + |u|`.
+    fn derivative_bound(&self, region: &BoxN, u: &[f64]) -> Option<Vec<f64>> {
+        let x2 = region.lo[1].abs().max(region.hi[1].abs());
+        let sin = sup_abs_sin(region.lo[0], region.hi[0]);
+        Some(vec![x2, self.m.abs() * sin + self.l.abs() * x2 + u[0].abs()])
+    }
+
+    /// `F = (X2, -m sin X1 - l X2 + u)`.
+    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let f2 = x[0].sin().scale(-self.m).sub(x[1].scale(self.l)).add(Interval::point(u[0]));
+        Some(vec![x[1], f2])
+    }
+
+    /// `x1'' = x2'`, `x2'' = -m cos(x1) x2 - l x2'`.
+    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let f2 = self.vector_field_enclosure(x, u)?[1];
+        Some(vec![f2, x[0].cos().mul(x[1]).scale(-self.m).sub(f2.scale(self.l))])
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        vec![("m".into(), self.m), ("l".into(), self.l)]
+    }
+}
+
+/// The vehicle of SCOTS's path-planning benchmark (BENCHMARKS.md): state `(x, y, theta)` (m, m,
+/// rad), input `(v, phi)` (speed m/s, steering angle rad), with `alpha = atan(tan(phi)/2)`:
+/// `x' = v cos(alpha + theta)/cos(alpha)`, `y' = v sin(alpha + theta)/cos(alpha)`,
+/// `theta' = v tan(phi)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Vehicle;
+
+impl Dynamics for Vehicle {
+    fn name(&self) -> &str {
+        "vehicle"
+    }
+
+    fn state_dim(&self) -> usize {
+        3
+    }
+
+    fn input_dim(&self) -> usize {
+        2
+    }
+
+    /// With `tan(alpha) = tan(phi)/2`: `cos(alpha + theta)/cos(alpha) = cos(theta) - tan(alpha)
+    /// sin(theta)` and `sin(alpha + theta)/cos(alpha) = sin(theta) + tan(alpha) cos(theta)`, which
+    /// needs two transcendental calls instead of six (the build's hot path).
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let tan_phi = u[1].tan();
+        let tan_alpha = tan_phi / 2.0;
+        let (sin_theta, cos_theta) = x[2].sin_cos();
+        dx[0] = u[0] * (cos_theta - tan_alpha * sin_theta);
+        dx[1] = u[0] * (sin_theta + tan_alpha * cos_theta);
+        dx[2] = u[0] * tan_phi;
+    }
+
+    /// `x` and `y` enter neither `f` nor the growth matrix.
+    fn invariant_coordinates(&self) -> Vec<usize> {
+        vec![0, 1]
+    }
+
+    /// [`Vehicle::rhs`] with `tan(phi)` computed once per period rather than once per stage.
+    fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
+        let (v, tan_phi) = (u[0], u[1].tan());
+        let tan_alpha = tan_phi / 2.0;
+        let mut s = [x[0], x[1], x[2]];
+        rk4_fixed(
+            |x, dx| {
+                let (sin_theta, cos_theta) = x[2].sin_cos();
+                dx[0] = v * (cos_theta - tan_alpha * sin_theta);
+                dx[1] = v * (sin_theta + tan_alpha * cos_theta);
+                dx[2] = v * tan_phi;
+            },
+            &mut s,
+            duration_secs,
+            substeps,
+        );
+        x.copy_from_slice(&s);
+    }
+
+    /// Only `theta` enters the vector field, with `|∂x'/∂theta|, |∂y'/∂theta| <= |v|/cos(alpha)
+    /// = |v| sqrt(tan(phi)^2/4 + 1) = c`, globally: `L = [[0, 0, c], [0, 0, c], [0, 0, 0]]`, and
+    /// `e^{L tau} r = (r_x + c tau r_theta, r_y + c tau r_theta, r_theta)`, SCOTS's closed form.
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+        let c = u[0].abs() * ((u[1].tan().powi(2) / 4.0) + 1.0).sqrt();
+        DMatrix::from_row_slice(3, 3, &[0.0, 0.0, c, 0.0, 0.0, c, 0.0, 0.0, 0.0])
+    }
+
+    /// [`Vehicle::rhs`] in intervals, with `tan(phi)` widened by two representable numbers.
+    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let tan_phi = u[1].tan();
+        let tan_phi = Interval::new(tan_phi.next_down().next_down(), tan_phi.next_up().next_up());
+        let tan_alpha = tan_phi.scale(0.5);
+        let (sin, cos) = (x[2].sin(), x[2].cos());
+        Some(vec![
+            cos.sub(tan_alpha.mul(sin)).scale(u[0]),
+            sin.add(tan_alpha.mul(cos)).scale(u[0]),
+            tan_phi.scale(u[0]),
+        ])
+    }
+
+    /// `x'' = -y' theta'`, `y'' = x' theta'`, `theta'' = 0`.
+    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let f = self.vector_field_enclosure(x, u)?;
+        Some(vec![f[1].mul(f[2]).scale(-1.0), f[0].mul(f[2]), Interval::point(0.0)])
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+}
+
+/// The DC-DC boost converter of SCOTS's safety benchmark (BENCHMARKS.md): state `(i_l, v_c)`,
+/// a switched affine system whose input is the mode, 1 or 2 (the input `u < 1.5` selects mode 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DcDc {
+    /// Capacitance `xc`.
+    pub xc: f64,
+    /// Inductance `xl`.
+    pub xl: f64,
+    /// Capacitor resistance `rc`.
+    pub rc: f64,
+    /// Inductor resistance `rl`.
+    pub rl: f64,
+    /// Load resistance `ro`.
+    pub ro: f64,
+    /// Source voltage `vs`.
+    pub vs: f64,
+}
+
+impl DcDc {
+    /// The benchmark's parameters: `xc = 70, xl = 3, rc = 0.005, rl = 0.05, ro = 1, vs = 1`.
+    pub const BENCHMARK: DcDc = DcDc { xc: 70.0, xl: 3.0, rc: 0.005, rl: 0.05, ro: 1.0, vs: 1.0 };
+
+    /// The system matrix `A` and offset `b` of a mode (`x' = A x + b`).
+    fn affine(&self, u: &[f64]) -> ([[f64; 2]; 2], [f64; 2]) {
+        let DcDc { xc, xl, rc, rl, ro, vs } = *self;
+        if u[0] < 1.5 {
+            ([[-rl / xl, 0.0], [0.0, -1.0 / (xc * (ro + rc))]], [vs / xl, 0.0])
+        } else {
+            (
+                [
+                    [-(rl + ro * rc / (ro + rc)) / xl, -(ro / (5.0 * (ro + rc))) / xl],
+                    [(5.0 * ro / (ro + rc)) / xc, -(1.0 / (ro + rc)) / xc],
+                ],
+                [vs / xl, 0.0],
+            )
+        }
+    }
+}
+
+impl Dynamics for DcDc {
+    fn name(&self) -> &str {
+        "dcdc"
+    }
+
+    fn state_dim(&self) -> usize {
+        2
+    }
+
+    fn input_dim(&self) -> usize {
+        1
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let (a, b) = self.affine(u);
+        dx[0] = a[0][0] * x[0] + a[0][1] * x[1] + b[0];
+        dx[1] = a[1][0] * x[0] + a[1][1] * x[1] + b[1];
+    }
+
+    /// [`DcDc::rhs`] with the mode's matrix computed once per period.
+    fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
+        let (a, b) = self.affine(u);
+        let mut s = [x[0], x[1]];
+        rk4_fixed(
+            |x, dx| {
+                dx[0] = a[0][0] * x[0] + a[0][1] * x[1] + b[0];
+                dx[1] = a[1][0] * x[0] + a[1][1] * x[1] + b[1];
+            },
+            &mut s,
+            duration_secs,
+            substeps,
+        );
+        x.copy_from_slice(&s);
+    }
+
+    /// The mode's system matrix with its off-diagonal entries replaced by their absolute values
+    /// (exact for a linear system).
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+        let (a, _) = self.affine(u);
+        DMatrix::from_row_slice(2, 2, &[a[0][0], a[0][1].abs(), a[1][0].abs(), a[1][1]])
+    }
+
+    /// `A X + b` in intervals.
+    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let (a, b) = self.affine(u);
+        Some(affine_enclosure(&a, x, b))
+    }
+
+    /// `x'' = A x' = A (A x + b)`.
+    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let (a, b) = self.affine(u);
+        Some(affine_enclosure(&a, &affine_enclosure(&a, x, b), [0.0, 0.0]))
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        let DcDc { xc, xl, rc, rl, ro, vs } = *self;
+        [("xc", xc), ("xl", xl), ("rc", rc), ("rl", rl), ("ro", ro), ("vs", vs)]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect()
+    }
+}
+
+/// `A x + b` over the box `x`, in intervals.
+fn affine_enclosure(a: &[[f64; 2]; 2], x: &[Interval], b: [f64; 2]) -> Vec<Interval> {
+    (0..2).map(|i| x[0].scale(a[i][0]).add(x[1].scale(a[i][1])).add(Interval::point(b[i]))).collect()
+}
+
+/// The largest amount by which a sampled finite-difference Jacobian exceeds the declared Metzler
+/// bound (diagonal signed, off-diagonal absolute), over `samples` random points of `region` and
+/// the given inputs. Zero (up to finite-difference noise) means the bound held at every sample.
+/// A test aid for user systems, not a proof.
+pub fn metzler_bound_excess(
+    dynamics: &dyn Dynamics,
+    region: &BoxN,
+    inputs: &[Vec<f64>],
+    samples: usize,
+    seed: u64,
+) -> f64 {
+    let mut rng = SplitMix64::new(seed);
+    let mut worst = f64::NEG_INFINITY;
+    for u in inputs {
+        let bound = dynamics.growth_matrix(u);
+        for _ in 0..samples {
+            let x = random_point(region, &mut rng);
+            for_each_jacobian_requirement(dynamics, &x, u, |i, j, required, _| {
+                worst = worst.max(required - bound[(i, j)]);
+            });
+        }
+    }
+    worst
+}
+
+/// A sampled point where the Jacobian needs more than the declared growth matrix allows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundViolation {
+    /// Row i and column j of the entry.
+    pub entry: (usize, usize),
+    /// The sampled state.
+    pub x: Vec<f64>,
+    /// What the Jacobian needs there: `∂f_i/∂x_i`, or `|∂f_i/∂x_j|` off the diagonal.
+    pub required: f64,
+    /// The declared `L_ij`.
+    pub declared: f64,
+}
+
+/// The first of `samples` seeded random points of `region` (after its centre) where the
+/// finite-difference Jacobian under `u` exceeds the growth matrix `bound` by more than the
+/// differencing error (`1e-5 (1 + |L_ij|)` for truncation, plus the rounding of `f` divided by
+/// the step, which dominates where `|f|` is large), or `None`. A sampled refusal of a wrong
+/// bound (issue 13 item 5), not a proof of a right one.
+pub fn metzler_bound_violation(
+    dynamics: &dyn Dynamics,
+    bound: &DMatrix<f64>,
+    region: &BoxN,
+    u: &[f64],
+    samples: usize,
+    seed: u64,
+) -> Option<BoundViolation> {
+    let mut rng = SplitMix64::new(seed);
+    let centre: Vec<f64> = region.lo.iter().zip(&region.hi).map(|(a, b)| 0.5 * (a + b)).collect();
+    let points = std::iter::once(centre).chain((0..samples).map(|_| random_point(region, &mut rng)));
+    for x in points {
+        let mut found = None;
+        for_each_jacobian_requirement(dynamics, &x, u, |i, j, required, noise| {
+            let declared = bound[(i, j)];
+            if found.is_none() && required > declared + 1e-5 * (1.0 + declared.abs()) + noise {
+                found = Some(BoundViolation { entry: (i, j), x: x.clone(), required, declared });
+            }
+        });
+        if found.is_some() {
+            return found;
+        }
+    }
+    None
+}
+
+fn random_point(region: &BoxN, rng: &mut SplitMix64) -> Vec<f64> {
+    region.lo.iter().zip(&region.hi).map(|(lo, hi)| rng.uniform(*lo, *hi)).collect()
+}
+
+/// Calls `visit(i, j, required, noise)` for every Jacobian entry at `x` by central differences:
+/// `∂f_i/∂x_i` on the diagonal, `|∂f_i/∂x_j|` off it (what a Metzler bound must dominate), and
+/// the rounding error of the difference quotient, `8 ε (|f_i(x + h)| + |f_i(x - h)|) / 2h`.
+fn for_each_jacobian_requirement(
+    dynamics: &dyn Dynamics,
+    x: &[f64],
+    u: &[f64],
+    mut visit: impl FnMut(usize, usize, f64, f64),
+) {
+    let n = x.len();
+    let (mut f_plus, mut f_minus) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        let h = 1e-6 * x[j].abs().max(1.0);
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[j] += h;
+        xm[j] -= h;
+        dynamics.rhs(&xp, u, &mut f_plus);
+        dynamics.rhs(&xm, u, &mut f_minus);
+        for i in 0..n {
+            let derivative = (f_plus[i] - f_minus[i]) / (2.0 * h);
+            let noise = 8.0 * f64::EPSILON * (f_plus[i].abs() + f_minus[i].abs()) / (2.0 * h);
+            visit(i, j, if i == j { derivative } else { derivative.abs() }, noise);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The specialised flows perform the generic RK4's operations in the same order: the same
+    /// bits, on random states and inputs (so that no count moves when the build uses them).
+    #[test]
+    fn specialised_flows_equal_the_generic_rk4_bit_for_bit() {
+        struct Generic<'a>(&'a dyn Dynamics);
+        impl Dynamics for Generic<'_> {
+            fn name(&self) -> &str {
+                "generic"
+            }
+            fn state_dim(&self) -> usize {
+                self.0.state_dim()
+            }
+            fn input_dim(&self) -> usize {
+                self.0.input_dim()
+            }
+            fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+                self.0.rhs(x, u, dx)
+            }
+            fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+                self.0.growth_matrix(u)
+            }
+            fn parameters(&self) -> Vec<(String, f64)> {
+                Vec::new()
+            }
+        }
+        let arm = Arm { m: -1.3, l: 0.4 };
+        let systems: [(&dyn Dynamics, [f64; 2]); 4] = [
+            (&Arm::PAPER, [-2.0, 2.0]),
+            (&arm, [-2.0, 2.0]),
+            (&Vehicle, [-1.0, 1.0]),
+            (&DcDc::BENCHMARK, [1.0, 2.0]),
+        ];
+        let mut rng = SplitMix64::new(7);
+        for (system, [lo, hi]) in systems {
+            let n = system.state_dim();
+            let mut rk4 = Rk4::new(n);
+            for _ in 0..200 {
+                let x: Vec<f64> = (0..n).map(|_| rng.uniform(-3.0, 3.0)).collect();
+                let u: Vec<f64> = (0..system.input_dim()).map(|_| rng.uniform(lo, hi)).collect();
+                let (mut fast, mut generic) = (x.clone(), x.clone());
+                system.flow(&mut fast, &u, 0.3, 10, &mut rk4);
+                Generic(system).flow(&mut generic, &u, 0.3, 10, &mut rk4);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&fast), bits(&generic), "{} from {x:?} under {u:?}", system.name());
+            }
+        }
+    }
+
+    #[test]
+    fn sup_abs_sin_by_hand() {
+        let pi = std::f64::consts::PI;
+        assert_eq!(sup_abs_sin(-0.5, 0.5), 0.5f64.sin());
+        assert_eq!(sup_abs_sin(1.0, 2.0), 1.0);
+        assert_eq!(sup_abs_sin(-2.0, -1.0), 1.0);
+        assert!((sup_abs_sin(2.0, 3.0) - 2.0f64.sin()).abs() < 1e-15);
+        assert!((sup_abs_sin(pi - 0.1, pi + 0.1) - 0.1f64.sin()).abs() < 1e-12);
+        assert_eq!(sup_abs_sin(4.0, 5.0), 1.0, "3 pi / 2 lies in [4, 5]");
+    }
+
+    /// The interval bound is never below a sampled |f|.
+    #[test]
+    fn arm_derivative_bound_covers_samples() {
+        let region = BoxN::new(vec![-1.2, -0.7], vec![0.4, 0.9]);
+        let b = Arm::PAPER.derivative_bound(&region, &[-2.0]).expect("bound");
+        let mut rng = SplitMix64::new(3);
+        let mut dx = [0.0; 2];
+        for _ in 0..2000 {
+            let x = [rng.uniform(-1.2, 0.4), rng.uniform(-0.7, 0.9)];
+            Arm::PAPER.rhs(&x, &[-2.0], &mut dx);
+            assert!(dx[0].abs() <= b[0] && dx[1].abs() <= b[1], "{x:?} {dx:?} {b:?}");
+        }
+    }
+
+    #[test]
+    fn arm_metzler_bound_holds_on_a_wide_region() {
+        let region = BoxN::new(vec![-4.0, -3.0], vec![4.0, 3.0]);
+        let inputs = vec![vec![-2.4], vec![0.0], vec![2.4]];
+        let excess = metzler_bound_excess(&Arm::PAPER, &region, &inputs, 500, 1);
+        assert!(excess <= 1e-6, "excess {excess}");
+        // The bound is tight: near x1 = 0, |∂f2/∂x1| = m.
+        assert!(excess > -1e-3, "excess {excess}");
+    }
+
+    #[test]
+    fn a_too_small_bound_is_detected() {
+        struct Weak;
+        impl Dynamics for Weak {
+            fn name(&self) -> &str {
+                "weak"
+            }
+            fn state_dim(&self) -> usize {
+                2
+            }
+            fn input_dim(&self) -> usize {
+                1
+            }
+            fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+                Arm::PAPER.rhs(x, u, dx)
+            }
+            fn growth_matrix(&self, _u: &[f64]) -> DMatrix<f64> {
+                DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 1.0, -1.5])
+            }
+            fn parameters(&self) -> Vec<(String, f64)> {
+                Vec::new()
+            }
+        }
+        let region = BoxN::new(vec![-1.0, -1.0], vec![1.0, 1.0]);
+        assert!(metzler_bound_excess(&Weak, &region, &[vec![0.0]], 200, 2) > 0.5);
+    }
+
+    #[test]
+    fn benchmark_growth_bounds_hold() {
+        let region = BoxN::new(vec![0.0, 0.0, -3.5], vec![10.0, 10.0, 3.5]);
+        let inputs: Vec<Vec<f64>> =
+            [-0.9, 0.0, 0.6].iter().flat_map(|v| [-0.9, 0.3, 0.9].map(|phi| vec![*v, phi])).collect();
+        let excess = metzler_bound_excess(&Vehicle, &region, &inputs, 300, 3);
+        assert!(excess <= 1e-6, "vehicle excess {excess}");
+        let region = BoxN::new(vec![1.15, 5.45], vec![1.55, 5.85]);
+        let excess = metzler_bound_excess(&DcDc::BENCHMARK, &region, &[vec![1.0], vec![2.0]], 300, 4);
+        assert!(excess <= 1e-6, "dcdc excess {excess}");
+    }
+
+    #[test]
+    fn vehicle_vector_field_equals_the_textbook_form() {
+        let mut rng = SplitMix64::new(5);
+        let mut dx = [0.0; 3];
+        for _ in 0..1000 {
+            let x = [0.0, 0.0, rng.uniform(-3.5, 3.5)];
+            let u = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+            Vehicle.rhs(&x, &u, &mut dx);
+            let alpha = (u[1].tan() / 2.0).atan();
+            let expected = [
+                u[0] * (alpha + x[2]).cos() / alpha.cos(),
+                u[0] * (alpha + x[2]).sin() / alpha.cos(),
+                u[0] * u[1].tan(),
+            ];
+            for i in 0..3 {
+                assert!((dx[i] - expected[i]).abs() <= 1e-14, "{x:?} {u:?}: {dx:?} vs {expected:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn benchmark_vector_fields_by_hand() {
+        let mut dx = [0.0; 3];
+        // Straight ahead: alpha = 0, so (v cos theta, v sin theta, 0).
+        Vehicle.rhs(&[1.0, 2.0, 0.0], &[0.5, 0.0], &mut dx);
+        assert!((dx[0] - 0.5).abs() < 1e-15 && dx[1].abs() < 1e-15 && dx[2] == 0.0);
+        let mut dx = [0.0; 2];
+        let dcdc = DcDc::BENCHMARK;
+        dcdc.rhs(&[1.0, 5.0], &[1.0], &mut dx);
+        assert!((dx[0] - (-0.05 / 3.0 + 1.0 / 3.0)).abs() < 1e-15);
+        assert!((dx[1] - (-5.0 / (70.0 * 1.005))).abs() < 1e-15);
+        dcdc.rhs(&[1.0, 5.0], &[2.0], &mut dx);
+        let i_l = -(0.05 + 0.005 / 1.005) / 3.0 - (1.0 / (5.0 * 1.005)) / 3.0 * 5.0 + 1.0 / 3.0;
+        assert!((dx[0] - i_l).abs() < 1e-15);
+    }
+
+    #[test]
+    fn arm_vector_field() {
+        let mut dx = [0.0; 2];
+        Arm::PAPER.rhs(&[0.0, 1.0], &[0.5], &mut dx);
+        assert_eq!(dx, [1.0, -1.5 + 0.5]);
+    }
+}

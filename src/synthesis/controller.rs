@@ -1,0 +1,567 @@
+//! Controllers with modes: which waypoint is next. A sound controller maps each winning cell of
+//! the current mode to inputs that strictly decrease the worst-case steps-to-go (SCOTS's static
+//! controller, one per mode, chained as a backward sequence of reach games); a plan follows an
+//! existential shortest path and guarantees nothing. Sees only cell and input ids.
+
+use std::time::Instant;
+
+use crate::abstraction::{Abstraction, InputId, InputSet};
+use crate::error::{Error, Result};
+use crate::space::grid::CellId;
+use crate::synthesis::games::{best_case, plan_distance, reach, safe_inputs_where, safety, worst_case};
+use crate::synthesis::spec::{AbstractSpec, CellMask, count};
+
+/// How the controller was obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SynthesisKind {
+    /// Game-theoretically sound: safety (Algorithm 1) or reach games (Algorithm 2) per mode.
+    Sound,
+    /// The paper-like existential plan (THEORY.md 7.13): a shortest path through the waypoints,
+    /// re-planned at every sampling instant. Not a guarantee.
+    Plan,
+}
+
+impl SynthesisKind {
+    /// The name used in worlds and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            SynthesisKind::Sound => "sound",
+            SynthesisKind::Plan => "plan",
+        }
+    }
+}
+
+/// One mode of the controller: the target that completes it and the steps-to-go of every cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stage {
+    /// The waypoint's label.
+    pub label: String,
+    /// Cells that complete the stage: inside the waypoint, and winning for the next stage.
+    pub target: CellMask,
+    /// Worst-case (sound) or shortest existential (plan) steps to the target; `None` outside the
+    /// stage's domain. For safety: `Some(0)` on the winning set.
+    pub value: Vec<Option<u32>>,
+}
+
+impl Stage {
+    /// The cells with a value.
+    pub fn domain_size(&self) -> usize {
+        self.value.iter().filter(|v| v.is_some()).count()
+    }
+}
+
+/// A controller with one mode per waypoint (one mode for safety).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller {
+    /// How it was synthesized.
+    pub kind: SynthesisKind,
+    /// Whether the goal is safety (one mode, no targets).
+    pub safety: bool,
+    /// Whether the waypoint sequence repeats.
+    pub repeat: bool,
+    /// The modes, in the order they are visited.
+    pub stages: Vec<Stage>,
+    /// Cells that are never entered.
+    pub avoid: CellMask,
+    /// Outer iterations of the repeat fixed point (1 without repeat).
+    pub iterations: usize,
+    /// Wall-clock seconds of the synthesis.
+    pub synth_secs: f64,
+}
+
+/// Where a repeating sequence may start a new cycle in the first stage: cells of its domain off its
+/// waypoint, and cells on the waypoint with an input whose successors all (sound) or some (plan)
+/// lie in its domain, because the next visit takes at least one step.
+fn restart_set(abstraction: &Abstraction, first: &Stage, kind: SynthesisKind) -> CellMask {
+    let domain: CellMask = first.value.iter().map(Option::is_some).collect();
+    (0..abstraction.n_cells())
+        .map(|c| {
+            let cell = CellId(c as u32);
+            domain[c]
+                && (!first.target[c]
+                    || abstraction.admissible_inputs(cell).any(|u| {
+                        let post = abstraction.post(cell, u);
+                        match kind {
+                            SynthesisKind::Sound => post.iter().all(|s| domain[s.index()]),
+                            SynthesisKind::Plan => post.iter().any(|s| domain[s.index()]),
+                        }
+                    }))
+        })
+        .collect()
+}
+
+/// The synthesis's figures.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SynthesisStats {
+    /// `sound` or `plan`.
+    pub kind: &'static str,
+    /// Whether the result is a guarantee (sound synthesis on a sound abstraction is; a plan never is).
+    pub guaranteed: bool,
+    /// Cells winning in the first mode.
+    pub winning_cells: usize,
+    /// Number of modes.
+    pub modes: usize,
+    /// Cells winning per mode.
+    pub winning_per_mode: Vec<usize>,
+    /// Target cells per mode.
+    pub target_cells_per_mode: Vec<usize>,
+    /// Outer iterations of the repeat fixed point.
+    pub iterations: usize,
+    /// Wall-clock seconds.
+    pub synth_secs: f64,
+}
+
+impl Controller {
+    /// Synthesizes a controller for the rounded specification; [`Error::Interrupted`] if a stop
+    /// is requested ([`crate::interrupt`], polled by the games).
+    ///
+    /// [`Error::Interrupted`]: crate::Error::Interrupted
+    pub fn synthesize(
+        abstraction: &Abstraction,
+        spec: &AbstractSpec,
+        kind: SynthesisKind,
+    ) -> Result<Controller> {
+        let start = Instant::now();
+        let n_cells = abstraction.n_cells();
+        if spec.safety {
+            let safe: CellMask = spec.avoid.iter().map(|a| !a).collect();
+            let winning = safety(abstraction, &safe)?;
+            let stage = Stage {
+                label: "safe".into(),
+                target: vec![false; n_cells],
+                value: winning.iter().map(|w| w.then_some(0)).collect(),
+            };
+            return Ok(Controller {
+                kind: SynthesisKind::Sound,
+                safety: true,
+                repeat: false,
+                stages: vec![stage],
+                avoid: spec.avoid.clone(),
+                iterations: 1,
+                synth_secs: start.elapsed().as_secs_f64(),
+            });
+        }
+        let solve = |target: &[bool]| match kind {
+            SynthesisKind::Sound => reach(abstraction, target, &spec.avoid),
+            SynthesisKind::Plan => plan_distance(abstraction, target, &spec.avoid),
+        };
+        // Backward chain: stage k reaches T_k ∩ dom(stage k+1). With `repeat`, the last stage must
+        // end where the next cycle can start: in dom(stage 0) off its waypoint, or on the waypoint
+        // with an input that stays in dom(stage 0), since a new visit takes at least one step.
+        // Iterate until that set stops shrinking (a greatest fixed point; all steps are monotone).
+        let mut first_domain: CellMask = vec![true; n_cells];
+        let mut iterations = 0;
+        let stages = loop {
+            iterations += 1;
+            let mut stages: Vec<Stage> = Vec::with_capacity(spec.targets.len());
+            let mut after: CellMask = if spec.repeat { first_domain.clone() } else { vec![true; n_cells] };
+            let task = crate::progress::Task::new("synthesis: reach games", spec.targets.len() as u64);
+            for (target, label) in spec.targets.iter().zip(&spec.labels).rev() {
+                task.advance(1);
+                let effective: CellMask = target.iter().zip(&after).map(|(t, a)| *t && *a).collect();
+                let value = solve(&effective)?;
+                after = value.iter().map(Option::is_some).collect();
+                stages.push(Stage { label: label.clone(), target: effective, value });
+            }
+            stages.reverse();
+            if !spec.repeat {
+                break stages;
+            }
+            let domain = restart_set(abstraction, &stages[0], kind);
+            if domain == first_domain {
+                break stages;
+            }
+            first_domain = domain;
+        };
+        Ok(Controller {
+            kind,
+            safety: false,
+            repeat: spec.repeat,
+            stages,
+            avoid: spec.avoid.clone(),
+            iterations,
+            synth_secs: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Number of modes.
+    ///
+    /// (A repeating sequence may start its next cycle where `restart_set` allows.)
+    pub fn n_modes(&self) -> usize {
+        self.stages.len()
+    }
+
+    /// The steps-to-go of a cell in a mode.
+    pub fn value(&self, mode: usize, cell: CellId) -> Option<u32> {
+        self.stages.get(mode).and_then(|s| s.value[cell.index()])
+    }
+
+    /// Whether the cell completes the mode's waypoint.
+    pub fn completes(&self, mode: usize, cell: CellId) -> bool {
+        self.stages.get(mode).is_some_and(|s| s.target[cell.index()])
+    }
+
+    /// The inputs the controller allows at a cell in a mode, with the steps-to-go each leads to
+    /// (`1 + ` worst-case successor value for a sound controller, `1 + ` best-case for a plan),
+    /// ascending by input. For safety: the safe inputs, with value 0.
+    pub fn allowed_inputs(
+        &self,
+        abstraction: &Abstraction,
+        mode: usize,
+        cell: CellId,
+    ) -> Vec<(InputId, u32)> {
+        let Some(stage) = self.stages.get(mode) else {
+            return Vec::new();
+        };
+        let Some(here) = stage.value[cell.index()] else {
+            return Vec::new();
+        };
+        if self.safety {
+            // The winning set read off the values (building a mask here made an export of every
+            // cell quadratic: hours on the DC-DC's 639,200 cells).
+            let winning = |s: CellId| stage.value[s.index()].is_some();
+            return safe_inputs_where(abstraction, cell, winning).map(|u| (u, 0)).collect();
+        }
+        // On the waypoint itself (value 0: only right after a repeating sequence wrapped round)
+        // the next visit must take at least one step: any input that stays in the mode's domain.
+        abstraction
+            .admissible_inputs(cell)
+            .filter_map(|u| {
+                let v = match self.kind {
+                    SynthesisKind::Sound => worst_case(abstraction, &stage.value, cell, u)?,
+                    SynthesisKind::Plan => best_case(abstraction, &stage.value, cell, u)?,
+                };
+                (v < here || here == 0).then_some((u, v + 1))
+            })
+            .collect()
+    }
+
+    /// The input applied at a cell in a mode: least steps-to-go, then the smallest |u| (infinity
+    /// norm), then the lowest id. `None` if the cell is outside the mode's domain.
+    ///
+    /// A plan's steps-to-go is a best case, which many inputs share (any input whose successors
+    /// include a closer cell). Among those it prefers the input whose nominal successor (the
+    /// cell of x(tau, s, u), the reach box's centre) is closest to the waypoint, as a planner
+    /// reading the abstraction's most likely edge would; then the closest worst successor.
+    pub fn choose(
+        &self,
+        abstraction: &Abstraction,
+        inputs: &InputSet,
+        mode: usize,
+        cell: CellId,
+    ) -> Option<(InputId, u32)> {
+        let magnitude = |u: InputId| inputs.input(u).iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let plan_spread = |u: InputId| match self.kind {
+            SynthesisKind::Sound => (0, 0),
+            SynthesisKind::Plan => {
+                let value = &self.stages[mode].value;
+                let nominal =
+                    abstraction.nominal_successor(cell, u).and_then(|s| value[s.index()]).unwrap_or(u32::MAX);
+                (nominal, worst_case(abstraction, value, cell, u).unwrap_or(u32::MAX))
+            }
+        };
+        self.allowed_inputs(abstraction, mode, cell).into_iter().min_by(|a, b| {
+            a.1.cmp(&b.1)
+                .then(plan_spread(a.0).cmp(&plan_spread(b.0)))
+                .then(magnitude(a.0).total_cmp(&magnitude(b.0)))
+                .then(a.0.cmp(&b.0))
+        })
+    }
+
+    /// The synthesis's figures.
+    pub fn stats(&self) -> SynthesisStats {
+        SynthesisStats {
+            kind: self.kind.name(),
+            guaranteed: self.kind == SynthesisKind::Sound,
+            winning_cells: self.stages.first().map_or(0, Stage::domain_size),
+            modes: self.n_modes(),
+            winning_per_mode: self.stages.iter().map(Stage::domain_size).collect(),
+            target_cells_per_mode: self.stages.iter().map(|s| count(&s.target)).collect(),
+            iterations: self.iterations,
+            synth_secs: self.synth_secs,
+        }
+    }
+
+    /// Writes the controller as JSON: per mode, each winning node's allowed inputs and
+    /// steps-to-go, with the labels of [`ExportLabels`]; only a sound controller on a sound
+    /// abstraction is exported as `"guaranteed": true`. Sealed with a checksum as its last member
+    /// ([`crate::output::seal`]), which [`Controller::import_json`] verifies.
+    pub fn export_json(
+        &self,
+        out: &mut dyn std::io::Write,
+        abstraction: &Abstraction,
+        inputs: &InputSet,
+        labels: &ExportLabels<'_>,
+    ) -> std::io::Result<()> {
+        crate::output::seal(out, |out| self.write_document(out, abstraction, inputs, labels))
+    }
+
+    fn write_document(
+        &self,
+        out: &mut dyn std::io::Write,
+        abstraction: &Abstraction,
+        inputs: &InputSet,
+        labels: &ExportLabels<'_>,
+    ) -> std::io::Result<()> {
+        // Streamed, node by node: a time-delay controller lists millions of (node, input) rows,
+        // far too many to build as one JSON value in memory first.
+        let head = serde_json::json!({
+            "format": FORMAT,
+            "version": crate::output::export_version(FORMAT),
+            "kind": self.kind.name(),
+            "guaranteed": self.kind == SynthesisKind::Sound && labels.sound_abstraction,
+            "safety": self.safety,
+            "repeat": self.repeat,
+            "nodes": labels.nodes,
+            "fingerprint": labels.fingerprint,
+        });
+        let head = serde_json::to_string(&head)?;
+        write!(out, "{},\"modes\":[", head.trim_end_matches('}'))?;
+        for (mode, stage) in self.stages.iter().enumerate() {
+            write!(
+                out,
+                "{}{{\"mode\":{mode},\"waypoint\":{},\"cells\":[",
+                if mode > 0 { "," } else { "" },
+                serde_json::to_string(&stage.label)?
+            )?;
+            let mut first = true;
+            for cell in (0..abstraction.n_cells() as u32).map(CellId) {
+                let Some(value) = stage.value[cell.index()] else { continue };
+                write!(
+                    out,
+                    "{}{{\"cell\":{},\"steps_to_go\":{value},\"target\":{},\"inputs\":[",
+                    if first { "" } else { "," },
+                    cell.0,
+                    stage.target[cell.index()]
+                )?;
+                first = false;
+                for (k, (u, v)) in self.allowed_inputs(abstraction, mode, cell).into_iter().enumerate() {
+                    let sep = if k > 0 { "," } else { "" };
+                    write!(
+                        out,
+                        "{sep}{{\"input\":{},\"u\":{},\"steps_to_go\":{v}}}",
+                        u.0,
+                        serde_json::to_string(inputs.input(u))?
+                    )?;
+                }
+                write!(out, "]}}")?;
+            }
+            write!(out, "]}}")?;
+        }
+        writeln!(out, "]}}")
+    }
+}
+
+/// The controller export's format name.
+pub const FORMAT: &str = "symbench-controller";
+
+/// What a controller export says about the world it was made for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExportLabels<'a> {
+    /// What the nodes are: `"cells"`, or `"time-delay states"` (ids of the model's export).
+    pub nodes: &'a str,
+    /// The world's fingerprint (`job::synthesize::fingerprint`): `run --controller` refuses an
+    /// export made for another world.
+    pub fingerprint: &'a str,
+    /// Whether the abstraction it was synthesized on is sound.
+    pub sound_abstraction: bool,
+}
+
+/// The parts of an export that `import_json` reads (serde skips the rest, the allowed inputs,
+/// which follow from the values and the model).
+#[derive(serde::Deserialize)]
+struct ExportDoc {
+    fingerprint: Option<String>,
+    kind: String,
+    safety: bool,
+    repeat: bool,
+    modes: Vec<ExportMode>,
+}
+
+#[derive(serde::Deserialize)]
+struct ExportMode {
+    waypoint: String,
+    cells: Vec<ExportCell>,
+}
+
+#[derive(serde::Deserialize)]
+struct ExportCell {
+    cell: u64,
+    steps_to_go: u32,
+    target: bool,
+}
+
+impl Controller {
+    /// A controller read back from its export (`run --controller`): the export must verify
+    /// ([`crate::output::verify_export`]: format, version, checksum), the world's fingerprint
+    /// must match, and every node must be one of the model's `n_nodes`. The avoid set is the
+    /// world's (the export does not carry it).
+    pub fn import_json(text: &str, fingerprint: &str, n_nodes: usize, avoid: CellMask) -> Result<Controller> {
+        let header = crate::output::verify_export(text).map_err(|e| Error::invalid("controller", e))?;
+        if header.format != FORMAT {
+            return Err(Error::invalid(
+                "controller",
+                format!("is a {} export, not a {FORMAT} export", header.format),
+            ));
+        }
+        let doc: ExportDoc = serde_json::from_str(text)
+            .map_err(|e| Error::invalid("controller", format!("is corrupted ({e})")))?;
+        let theirs = doc.fingerprint.unwrap_or_default();
+        if theirs != fingerprint {
+            return Err(Error::invalid(
+                "controller",
+                format!(
+                    "was exported for another world (fingerprint {theirs:?}, this world's is {fingerprint}): export it again with `synth --export`"
+                ),
+            ));
+        }
+        let kind = match doc.kind.as_str() {
+            "sound" => SynthesisKind::Sound,
+            "plan" => SynthesisKind::Plan,
+            other => return Err(Error::invalid("controller", format!("has an unknown kind {other:?}"))),
+        };
+        let stages = doc.modes.into_iter().map(|m| import_stage(m, n_nodes)).collect::<Result<Vec<_>>>()?;
+        Ok(Controller {
+            kind,
+            safety: doc.safety,
+            repeat: doc.repeat,
+            stages,
+            avoid,
+            iterations: 0,
+            synth_secs: 0.0,
+        })
+    }
+}
+
+/// One mode of an export: its waypoint and every listed node's steps-to-go and target flag.
+fn import_stage(mode: ExportMode, n_nodes: usize) -> Result<Stage> {
+    let mut value = vec![None; n_nodes];
+    let mut target = vec![false; n_nodes];
+    for cell in mode.cells {
+        let id = usize::try_from(cell.cell).ok().filter(|c| *c < n_nodes).ok_or_else(|| {
+            Error::invalid(
+                "controller",
+                format!("is corrupted: node {} is not one of the model's {n_nodes}", cell.cell),
+            )
+        })?;
+        value[id] = Some(cell.steps_to_go);
+        target[id] = cell.target;
+    }
+    Ok(Stage { label: mode.waypoint, target, value })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::space::quantize::{CellSet, Quantizer};
+    use crate::synthesis::games::fixtures::game;
+
+    fn spec(targets: &[&[usize]], repeat: bool) -> AbstractSpec {
+        AbstractSpec {
+            avoid: vec![false; 6],
+            targets: targets.iter().map(|t| (0..6).map(|i| t.contains(&i)).collect()).collect(),
+            labels: (0..targets.len()).map(|i| format!("T{i}")).collect(),
+            repeat,
+            safety: false,
+        }
+    }
+
+    fn inputs() -> InputSet {
+        let axis = Quantizer::uniform(1.0).expect("valid").axis(-0.5, 1.5, CellSet::LevelsInX);
+        InputSet::product(&[axis.expect("axis")]).expect("inputs")
+    }
+
+    #[test]
+    fn sequence_chains_backwards() {
+        let g = game();
+        // T0 = {1}, then T1 = {0}: stage 0 may only end in cells winning for stage 1.
+        let c = Controller::synthesize(&g, &spec(&[&[1], &[0]], false), SynthesisKind::Sound)
+            .expect("not interrupted");
+        assert_eq!(c.stages[1].value, vec![Some(0), Some(1), Some(2), None, Some(2), None]);
+        assert_eq!(c.stages[0].value, vec![None, Some(0), None, None, Some(1), None]);
+        assert_eq!(c.choose(&g, &inputs(), 0, CellId(4)), Some((InputId(1), 1)));
+        // T0 = {3} is not winning for stage 1 (a trap), so nothing wins stage 0.
+        let c = Controller::synthesize(&g, &spec(&[&[3], &[0]], false), SynthesisKind::Sound)
+            .expect("not interrupted");
+        assert_eq!(c.stats().winning_cells, 0);
+        // The plan accepts cell 3 (its input 1 may reach 0).
+        let p = Controller::synthesize(&g, &spec(&[&[3], &[0]], false), SynthesisKind::Plan)
+            .expect("not interrupted");
+        assert_eq!(p.stages[0].value[3], Some(0));
+        assert!(!p.stats().guaranteed);
+    }
+
+    #[test]
+    fn repeat_is_a_greatest_fixed_point() {
+        let g = game();
+        // {1} then {0} forever: from 0 nothing leads back to 1, so the cycle is not winnable.
+        let c = Controller::synthesize(&g, &spec(&[&[1], &[0]], true), SynthesisKind::Sound)
+            .expect("not interrupted");
+        assert_eq!(c.stats().winning_cells, 0);
+        // {1} forever is not: cell 1's only input leads to 0, outside the domain, so no second
+        // visit can start (a plain reach game would call cells 1 and 4 winning).
+        let c =
+            Controller::synthesize(&g, &spec(&[&[1]], true), SynthesisKind::Sound).expect("not interrupted");
+        assert_eq!(c.stats().winning_cells, 0);
+        assert_eq!(
+            Controller::synthesize(&g, &spec(&[&[1]], false), SynthesisKind::Sound)
+                .expect("not interrupted")
+                .stats()
+                .winning_cells,
+            2
+        );
+        // {0} forever is winnable from 0, 1, 2 and 4 (0 stays in 0).
+        let c =
+            Controller::synthesize(&g, &spec(&[&[0]], true), SynthesisKind::Sound).expect("not interrupted");
+        assert_eq!(c.stats().winning_per_mode, vec![4]);
+        // On the waypoint right after a wrap, the controller takes the input that stays.
+        assert_eq!(c.choose(&g, &inputs(), 0, CellId(0)), Some((InputId(0), 1)));
+    }
+
+    /// An export reads back as the same controller; another fingerprint, version or a corrupted
+    /// node is refused.
+    #[test]
+    fn exports_round_trip_and_mismatches_are_refused() {
+        let g = game();
+        let c = Controller::synthesize(&g, &spec(&[&[1], &[0]], false), SynthesisKind::Sound)
+            .expect("not interrupted");
+        let labels = ExportLabels { nodes: "cells", fingerprint: "abc", sound_abstraction: true };
+        let mut out = Vec::new();
+        c.export_json(&mut out, &g, &inputs(), &labels).expect("export");
+        let text = String::from_utf8(out).expect("utf-8");
+        let back = Controller::import_json(&text, "abc", 6, vec![false; 6]).expect("import");
+        assert_eq!(back.stages, c.stages);
+        assert_eq!((back.kind, back.safety, back.repeat), (c.kind, c.safety, c.repeat));
+        assert!(Controller::import_json(&text, "abd", 6, vec![false; 6]).is_err());
+        assert!(Controller::import_json(&text, "abc", 3, vec![false; 3]).is_err(), "node 4 of 3");
+        let import = |text: &str| {
+            Controller::import_json(text, "abc", 6, vec![false; 6]).map(|_| ()).map_err(|e| e.to_string())
+        };
+        let message = import(&text.replace("\"version\":2", "\"version\":3")).expect_err("version");
+        assert!(message.contains("version 3; this symbench reads version 2"), "{message}");
+        let message = import(&text[..text.len() / 2]).expect_err("truncated");
+        assert!(message.contains("truncated"), "{message}");
+        // An edit that keeps the JSON valid and every node in range: only the checksum sees it.
+        let edited = text.replacen("\"steps_to_go\":1", "\"steps_to_go\":0", 1);
+        assert_ne!(edited, text);
+        let message = import(&edited).expect_err("edited");
+        assert!(message.contains("does not match its checksum"), "{message}");
+    }
+
+    #[test]
+    fn ties_prefer_small_inputs() {
+        // Two inputs with the same worst case: the one nearer zero wins.
+        let g = Abstraction::from_transitions(2, 2, &[(1, 0, vec![0]), (1, 1, vec![0])]).expect("game");
+        let s = AbstractSpec {
+            avoid: vec![false; 2],
+            targets: vec![vec![true, false]],
+            labels: vec!["T".into()],
+            repeat: false,
+            safety: false,
+        };
+        let c = Controller::synthesize(&g, &s, SynthesisKind::Sound).expect("not interrupted");
+        // inputs() has levels 0 and 1: input 0 is u = 0.
+        assert_eq!(c.choose(&g, &inputs(), 0, CellId(1)), Some((InputId(0), 1)));
+    }
+}

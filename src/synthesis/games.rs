@@ -1,0 +1,240 @@
+//! Controller synthesis on the abstraction, by worklist fixed points over the pre lists (SCOTS's
+//! Algorithms 1 and 2, each transition touched once), and the existential plan search that mirrors
+//! the paper's strategy. Sees only cell and input ids. Each worklist pop polls the stop request
+//! ([`crate::interrupt`]): an interrupted game returns [`Error::Interrupted`](crate::Error::Interrupted), never a partial
+//! value.
+
+use std::collections::VecDeque;
+
+use crate::abstraction::{Abstraction, InputId};
+use crate::error::Result;
+use crate::space::grid::CellId;
+use crate::synthesis::spec::CellMask;
+
+/// The stage an interrupted game names.
+const STAGE: &str = "synthesis";
+
+/// The maximal fixed point of `G(Y) = Z ∩ pre(Y)` (SCOTS manual, Algorithm 1): the cells from which
+/// some admissible input keeps every successor in the set forever. `safe` is Z.
+pub fn safety(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
+    let n_cells = abstraction.n_cells();
+    let n_inputs = abstraction.n_inputs();
+    // alive[pair]: the pair is still a candidate; live[cell]: how many candidate pairs it has.
+    let mut alive = vec![false; n_cells * n_inputs];
+    let mut live = vec![0usize; n_cells];
+    let mut winning = vec![false; n_cells];
+    let mut queue = VecDeque::new();
+    for c in 0..n_cells {
+        let cell = CellId(c as u32);
+        if safe[c] {
+            for u in abstraction.admissible_inputs(cell) {
+                alive[c * n_inputs + u.index()] = true;
+                live[c] += 1;
+            }
+        }
+        if live[c] > 0 {
+            winning[c] = true;
+        } else {
+            queue.push_back(cell);
+        }
+    }
+    while let Some(bad) = queue.pop_front() {
+        crate::interrupt::check(STAGE)?;
+        for (cell, input) in abstraction.pre(bad) {
+            let pair = cell.index() * n_inputs + input.index();
+            if alive[pair] {
+                alive[pair] = false;
+                live[cell.index()] -= 1;
+                if live[cell.index()] == 0 && winning[cell.index()] {
+                    winning[cell.index()] = false;
+                    queue.push_back(cell);
+                }
+            }
+        }
+    }
+    Ok(winning)
+}
+
+/// The inputs at `cell` whose successors all lie in `winning` (the maximally permissive safety
+/// controller of Algorithm 1), ascending.
+pub fn safe_inputs(abstraction: &Abstraction, winning: &[bool], cell: CellId) -> Vec<InputId> {
+    safe_inputs_where(abstraction, cell, |s| winning[s.index()]).collect()
+}
+
+/// [`safe_inputs`] for a winning set given as a predicate (a controller reads it off its values).
+pub fn safe_inputs_where<'a>(
+    abstraction: &'a Abstraction,
+    cell: CellId,
+    winning: impl Fn(CellId) -> bool + 'a,
+) -> impl Iterator<Item = InputId> + 'a {
+    abstraction.admissible_inputs(cell).filter(move |u| abstraction.post(cell, *u).iter().all(&winning))
+}
+
+/// Value 0 on the targets outside `avoid`, and the worklist holding them.
+fn seed(target: &[bool], avoid: &[bool]) -> (Vec<Option<u32>>, VecDeque<CellId>) {
+    let mut value = vec![None; target.len()];
+    let mut queue = VecDeque::new();
+    for (c, (t, a)) in target.iter().zip(avoid).enumerate() {
+        if *t && !*a {
+            value[c] = Some(0);
+            queue.push_back(CellId(c as u32));
+        }
+    }
+    (value, queue)
+}
+
+/// The minimal fixed point of `G(Y) = T ∪ pre(Y)` outside `avoid`, with the worst-case number of
+/// steps to reach T (SCOTS manual, Algorithm 2; Gallo et al.'s hypergraph shortest paths): `None`
+/// where no controller exists. A pair fires only when all its successors have a value, so a pair
+/// with a self-loop never makes progress; each transition is touched once.
+pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Result<Vec<Option<u32>>> {
+    let n_cells = abstraction.n_cells();
+    let n_inputs = abstraction.n_inputs();
+    let (mut value, mut queue) = seed(target, avoid);
+    let mut remaining: Vec<u32> = Vec::with_capacity(n_cells * n_inputs);
+    for c in 0..n_cells as u32 {
+        for u in 0..n_inputs as u32 {
+            remaining.push(abstraction.n_post(CellId(c), InputId(u)) as u32);
+        }
+    }
+    let mut worst = vec![0u32; n_cells * n_inputs];
+    // FIFO order pops values in non-decreasing order, so the first pair to fire sets the minimum.
+    while let Some(succ) = queue.pop_front() {
+        crate::interrupt::check(STAGE)?;
+        let v = value[succ.index()].unwrap_or(0);
+        for (cell, input) in abstraction.pre(succ) {
+            let c = cell.index();
+            if avoid[c] || value[c].is_some() {
+                continue;
+            }
+            let pair = c * n_inputs + input.index();
+            remaining[pair] -= 1;
+            worst[pair] = worst[pair].max(v);
+            if remaining[pair] == 0 {
+                value[c] = Some(worst[pair] + 1);
+                queue.push_back(cell);
+            }
+        }
+    }
+    Ok(value)
+}
+
+/// The existential distance to T outside `avoid`: the length of a shortest path in the abstraction
+/// graph (some input, some successor). This is the paper's kind of strategy (THEORY.md 7.13): a
+/// plan on a nondeterministic abstraction, NOT a guarantee.
+pub fn plan_distance(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Result<Vec<Option<u32>>> {
+    let (mut value, mut queue) = seed(target, avoid);
+    while let Some(succ) = queue.pop_front() {
+        crate::interrupt::check(STAGE)?;
+        let v = value[succ.index()].unwrap_or(0);
+        for (cell, _) in abstraction.pre(succ) {
+            let c = cell.index();
+            if !avoid[c] && value[c].is_none() {
+                value[c] = Some(v + 1);
+                queue.push_back(cell);
+            }
+        }
+    }
+    Ok(value)
+}
+
+/// The worst-case value of a pair: the largest successor value, or `None` if a successor has none.
+pub fn worst_case(
+    abstraction: &Abstraction,
+    value: &[Option<u32>],
+    cell: CellId,
+    input: InputId,
+) -> Option<u32> {
+    let post = abstraction.post(cell, input);
+    if post.is_empty() {
+        return None;
+    }
+    post.iter().try_fold(0u32, |m, s| value[s.index()].map(|v| m.max(v)))
+}
+
+/// The best-case value of a pair: the smallest successor value, if any successor has one.
+pub fn best_case(
+    abstraction: &Abstraction,
+    value: &[Option<u32>],
+    cell: CellId,
+    input: InputId,
+) -> Option<u32> {
+    abstraction.post(cell, input).iter().filter_map(|s| value[s.index()]).min()
+}
+
+/// Hand-built games shared by the tests of the solvers and the controller.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use crate::abstraction::Abstraction;
+
+    /// A six-cell, two-input game solved by hand. Target {0}.
+    /// cell 0: u0 -> {0}; cell 1: u0 -> {0}; cell 2: u0 -> {0, 1}, u1 -> {0, 2} (self-loop);
+    /// cell 3: u0 -> {3} (trap), u1 -> {0, 3} (self-loop); cell 4: u0 -> {2, 5}, u1 -> {1};
+    /// cell 5: no admissible input.
+    pub(crate) fn game() -> Abstraction {
+        Abstraction::from_transitions(
+            6,
+            2,
+            &[
+                (0, 0, vec![0]),
+                (1, 0, vec![0]),
+                (2, 0, vec![0, 1]),
+                (2, 1, vec![0, 2]),
+                (3, 0, vec![3]),
+                (3, 1, vec![0, 3]),
+                (4, 0, vec![2, 5]),
+                (4, 1, vec![1]),
+            ],
+        )
+        .expect("valid game")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fixtures::game;
+    use super::*;
+
+    fn mask(n: usize, members: &[usize]) -> Vec<bool> {
+        (0..n).map(|i| members.contains(&i)).collect()
+    }
+
+    #[test]
+    fn reach_values_by_hand_and_self_loops_are_no_progress() {
+        let g = game();
+        let v = reach(&g, &mask(6, &[0]), &mask(6, &[])).expect("not interrupted");
+        assert_eq!(v, vec![Some(0), Some(1), Some(2), None, Some(2), None]);
+        // Cell 3's input 1 reaches the target or stays: a plan takes it, a sound controller cannot.
+        let d = plan_distance(&g, &mask(6, &[0]), &mask(6, &[])).expect("not interrupted");
+        assert_eq!(d, vec![Some(0), Some(1), Some(1), Some(1), Some(2), None]);
+    }
+
+    #[test]
+    fn avoid_set_blocks_values() {
+        let g = game();
+        let v = reach(&g, &mask(6, &[0]), &mask(6, &[1])).expect("not interrupted");
+        // Without cell 1, cell 2 keeps no progress input (u0 meets 1) and cell 4 none at all.
+        assert_eq!(v, vec![Some(0), None, None, None, None, None]);
+    }
+
+    #[test]
+    fn safety_by_hand() {
+        let g = game();
+        let w = safety(&g, &mask(6, &[0, 1, 2, 3, 4])).expect("not interrupted");
+        assert_eq!(w, mask(6, &[0, 1, 2, 3, 4]));
+        assert_eq!(safe_inputs(&g, &w, CellId(4)), vec![InputId(1)]);
+        let w = safety(&g, &mask(6, &[0, 2, 3, 4])).expect("not interrupted");
+        assert_eq!(w, mask(6, &[0, 2, 3]));
+        assert_eq!(safe_inputs(&g, &w, CellId(2)), vec![InputId(1)]);
+    }
+
+    #[test]
+    fn worst_and_best_case() {
+        let g = game();
+        let v = reach(&g, &mask(6, &[0]), &mask(6, &[])).expect("not interrupted");
+        assert_eq!(worst_case(&g, &v, CellId(2), InputId(0)), Some(1));
+        assert_eq!(worst_case(&g, &v, CellId(4), InputId(0)), None);
+        assert_eq!(best_case(&g, &v, CellId(4), InputId(0)), Some(2));
+        assert_eq!(worst_case(&g, &v, CellId(5), InputId(0)), None);
+    }
+}
