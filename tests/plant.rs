@@ -190,7 +190,8 @@ fn delayed_world_is_an_experiment_with_an_outcome() {
 }
 
 /// A delayed term strong enough to make the arm unstable (alpha = 50 with Theta = one step): the
-/// state leaves X's divergence box within the first period, on both plants.
+/// state leaves X's divergence box within the first period, on both plants, and the summary
+/// says when, from which cell and under which input.
 #[test]
 fn diverging_plant_stops_with_the_diverged_outcome() {
     let text = format!(
@@ -206,6 +207,11 @@ fn diverging_plant_stops_with_the_diverged_outcome() {
         let text =
             String::from_utf8_lossy(&symbench(&["run", arg(&path), "--plant", plant]).stdout).to_string();
         assert!(text.contains("outcome      diverged"), "{plant}: {text}");
+        // Where it happened: the time, the cell the period started in, the input and the state.
+        let line = text.lines().find(|l| l.starts_with("diverged ")).unwrap_or_default();
+        for part in ["the plant diverged at t = ", " from cell ", " under u = [", "]: x = ["] {
+            assert!(line.contains(part), "{plant}: {part:?} in {line:?}");
+        }
     }
 }
 

@@ -6,7 +6,7 @@ use symbench::job::run::{
     DEFAULT_WORLD, DEFAULT_WORLD_PATH, Recording, RunOptions, RunReport, json, run_with,
 };
 use symbench::job::synthesize::{controller_label, no_controller_message, soundness_label};
-use symbench::sim::Outcome as RunOutcome;
+use symbench::sim::{EventKind, Outcome as RunOutcome};
 use symbench::world::World;
 
 use crate::cli::format::{delays_label, plant_label};
@@ -92,6 +92,11 @@ fn print_summary(world: &World, report: &RunReport<'_>) {
 fn print_end(report: &RunReport<'_>) {
     let trace = &report.trace;
     println!("outcome      {} after {} steps", trace.outcome.name(), trace.n_steps.saturating_sub(1));
+    for event in &trace.events {
+        if let EventKind::Diverged { x, u, cell } = &event.kind {
+            println!("diverged     {}", EventKind::divergence_message(event.t_secs, x, u, *cell));
+        }
+    }
     if trace.outcome == RunOutcome::Interrupted {
         let t = trace.steps.last().map_or(0.0, |s| s.t_secs);
         println!(

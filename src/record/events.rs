@@ -12,7 +12,7 @@ use crate::synthesis::controller::Controller;
 pub(super) fn log(rec: &RecordingStream, input: &RecordingInput<'_>, notes: &[String]) -> Logged {
     for event in &input.trace.events {
         set_instant(rec, event.step, event.t_secs);
-        let (level, text) = describe(&event.kind, input.controller);
+        let (level, text) = describe(event.t_secs, &event.kind, input.controller);
         rec.log("events", &TextLog::new(format!("t = {:.2} s: {text}", event.t_secs)).with_level(level))?;
     }
     for note in notes {
@@ -22,8 +22,8 @@ pub(super) fn log(rec: &RecordingStream, input: &RecordingInput<'_>, notes: &[St
     Ok(())
 }
 
-/// An event's level (one of [`TextLogLevel`]'s constants) and text.
-fn describe(kind: &EventKind, controller: &Controller) -> (&'static str, String) {
+/// An event's level (one of [`TextLogLevel`]'s constants) and text; `t_secs` is its time.
+fn describe(t_secs: f64, kind: &EventKind, controller: &Controller) -> (&'static str, String) {
     match kind {
         EventKind::WaypointReached { mode, waypoint } => {
             (TextLogLevel::INFO, format!("waypoint {} reached (mode {mode})", waypoint))
@@ -42,7 +42,9 @@ fn describe(kind: &EventKind, controller: &Controller) -> (&'static str, String)
             "the measured cell is not a listed successor: the plant left the time-delay model's relation"
                 .to_string(),
         ),
-        EventKind::Diverged => (TextLogLevel::ERROR, "the simulation diverged".to_string()),
+        EventKind::Diverged { x, u, cell } => {
+            (TextLogLevel::ERROR, EventKind::divergence_message(t_secs, x, u, *cell))
+        }
         EventKind::Stopped { outcome } => (TextLogLevel::INFO, format!("run stopped: {}", outcome.name())),
     }
 }

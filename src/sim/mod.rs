@@ -196,7 +196,8 @@ impl Runner<'_, '_> {
     fn decide(&mut self, k: usize, x: Vec<f64>) -> Decision {
         let t_secs = instant_secs(k, self.trace.tau_secs);
         if x.iter().any(|v| !v.is_finite()) {
-            self.event(t_secs, k, EventKind::Diverged);
+            let (u, cell) = self.last_step.as_ref().map_or((Vec::new(), None), |s| (s.u.clone(), s.cell));
+            self.event(t_secs, k, EventKind::Diverged { x, u, cell });
             return Decision::Stop(Outcome::Diverged);
         }
         let cell = self.parts.partition.cell_of(&x);
@@ -291,13 +292,14 @@ pub fn run(parts: &Loop<'_>, plant: &mut dyn Plant, params: &SimParams) -> Resul
         let advanced = plant.advance(&u, params.tau_secs, &mut samples);
         runner.push_samples(samples);
         if let Err(e) = advanced {
-            match e {
-                Error::NonFinite { .. } | Error::Diverged { .. } => {
-                    runner.event(plant.time_secs(), k + 1, EventKind::Diverged);
-                    break Outcome::Diverged;
-                }
+            let (t_secs, x) = match e {
+                Error::Diverged { t_secs, x } => (t_secs, x),
+                Error::NonFinite { x, .. } => (plant.time_secs(), x),
                 other => return Err(other),
-            }
+            };
+            let cell = runner.last_step.as_ref().and_then(|s| s.cell);
+            runner.event(t_secs, k + 1, EventKind::Diverged { x, u, cell });
+            break Outcome::Diverged;
         }
         k += 1;
     };

@@ -56,13 +56,31 @@ pub enum EventKind {
     /// The measured cell is not a successor the time-delay model lists for the previous state
     /// and input: the plant left the refinement relation (model mismatch).
     LeftAbstraction,
-    /// The simulation produced non-finite values.
-    Diverged,
+    /// The plant's state became non-finite or left its divergence box (far outside X): where it
+    /// happened (the event's time), from which cell, under which input.
+    Diverged {
+        /// The state there.
+        x: Vec<f64>,
+        /// The input applied over the period (empty if none was).
+        u: Vec<f64>,
+        /// The cell the period started in, if the state was in the partition.
+        cell: Option<CellId>,
+    },
     /// The run stopped.
     Stopped {
         /// Why.
         outcome: Outcome,
     },
+}
+
+impl EventKind {
+    /// A divergence's message: the time, the cell, the input and the state.
+    pub fn divergence_message(t_secs: f64, x: &[f64], u: &[f64], cell: Option<CellId>) -> String {
+        let from = cell.map(|c| format!(" from cell {}", c.0)).unwrap_or_default();
+        format!(
+            "the plant diverged at t = {t_secs} s{from} under u = {u:?}: x = {x:?} is non-finite or far outside X"
+        )
+    }
 }
 
 /// A timestamped event.
