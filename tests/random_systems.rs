@@ -6,10 +6,11 @@
 //!   negative damping included);
 //! - a quantizer per axis: uniform, logarithmic (eq. (20)), or logarithmic with random grid cells
 //!   zoom-refined (eq. (7));
-//! - a sampling period and a disturbance bound,
+//! - a sampling period, a disturbance bound, and RK4 with the default margin or validated
+//!   integration,
 //!
-//! builds the sound default abstraction (Metzler growth bound, inadmissible overflow, centre
-//! start, the default integration margin) and runs the sampling checker on every admissible
+//! builds the sound abstraction (Metzler growth bound, inadmissible overflow, centre start) and
+//! runs the sampling checker on every admissible
 //! pair. The sound modes must never produce a violation. A control test shows that the same
 //! checker does find violations when the growth bound is too small, so the property can fail.
 //!
@@ -23,6 +24,7 @@ use symbench::abstraction::{
     Overflow,
 };
 use symbench::check::{CheckParams, check};
+use symbench::math::interval::Interval;
 use symbench::model::{Arm, Dynamics};
 use symbench::space::grid::{GridCell, Partition, ZoomRefinement};
 use symbench::space::quantize::{CellSet, Logarithmic, Quantizer};
@@ -55,8 +57,25 @@ impl Dynamics for Linear {
         let a = &self.a;
         DMatrix::from_row_slice(2, 2, &[a[0][0], a[0][1].abs(), a[1][0].abs(), a[1][1]])
     }
+    /// `A X + B u` in intervals, for validated integration.
+    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        Some(self.affine(x, self.b[0] * u[0], self.b[1] * u[0]))
+    }
+    /// `x'' = A x' = A (A x + B u)`.
+    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        Some(self.affine(&self.vector_field_enclosure(x, u)?, 0.0, 0.0))
+    }
     fn parameters(&self) -> Vec<(String, f64)> {
         Vec::new()
+    }
+}
+
+impl Linear {
+    /// `A x + (c0, c1)` over the box `x`.
+    fn affine(&self, x: &[Interval], c0: f64, c1: f64) -> Vec<Interval> {
+        let row =
+            |i: usize, c: f64| x[0].scale(self.a[i][0]) + x[1].scale(self.a[i][1]) + Interval::around(c, 0.0);
+        vec![row(0, c0), row(1, c1)]
     }
 }
 
@@ -133,6 +152,10 @@ fn inputs() -> InputSet {
     InputSet::product(&[axis]).expect("inputs")
 }
 
+fn sound_params_with(tau_secs: f64, disturbance: f64, integration: Integration) -> AbstractionParams {
+    AbstractionParams { integration, ..sound_params(tau_secs, disturbance) }
+}
+
 fn sound_params(tau_secs: f64, disturbance: f64) -> AbstractionParams {
     AbstractionParams {
         tau_secs,
@@ -175,11 +198,12 @@ proptest! {
         zoom in proptest::collection::vec((0.0f64..1.0, 0.04f64..0.3), 0..3),
         tau_secs in 0.05f64..0.4,
         disturbance in prop_oneof![Just(0.0), 0.0f64..0.05],
+        integration in prop_oneof![Just(Integration::Rk4), Just(Integration::Validated)],
         check_seed in any::<u64>(),
     ) {
         let partition = partition(&axes, &zoom);
         let inputs = inputs();
-        let params = sound_params(tau_secs, disturbance);
+        let params = sound_params_with(tau_secs, disturbance, integration);
         let over = Overapproximation::new(&partition, system.dynamics(), &inputs, &params).expect("valid");
         let abstraction = Abstraction::build(&over).expect("builds");
         let report = check(&over, &abstraction, &check_params(check_seed)).expect("checks");

@@ -153,6 +153,13 @@ fn validated_steps(
     if !matches!(params.growth_bound, GrowthBound::Metzler) {
         return Err(Error::invalid("integration", "validated integration needs the Metzler growth bound"));
     }
+    if !params.invariant_coordinates.is_empty() {
+        // The classes of invariant coordinates share one RK4 displacement.
+        return Err(Error::invalid(
+            "integration",
+            "validated integration encloses every cell's own solution: no invariant coordinates",
+        ));
+    }
     let h = params.tau_secs / params.nominal_substeps as f64;
     let zero = vec![0.0; dynamics.state_dim()];
     Ok(inputs
@@ -382,7 +389,9 @@ impl<'a> Overapproximation<'a> {
                 },
             }
         })?;
-        let grown = self.grown_radius(cell, input, r0);
+        // The deviation at time 0 rounded up, so that the cell lies in start ± r0 exactly.
+        let r0: Vec<f64> = r0.iter().map(|r| r.next_up()).collect();
+        let grown = self.grown_radius(cell, input, &r0);
         let (mut lo, mut hi) = (centre.clone(), centre);
         for i in 0..lo.len() {
             let r = (grown[i] * (1.0 + 1e-9) + enclosure[i] + self.params.integration_margin).next_up();

@@ -91,20 +91,22 @@ fn spread(step_growth: &DMatrix<f64>, radius: &[f64]) -> Vec<f64> {
 }
 
 /// A box `E` with `x0 + [0, h] F(E) ⊆ E`: then every solution from `x0` stays in `E` over
-/// `[0, h]` (Picard–Lindelöf). Starts from the Euler guess and inflates it, a few times at most.
+/// `[0, h]` (Picard–Lindelöf), and so also in that image, which is returned (it is the tighter
+/// of the two). Picard iteration from the Euler guess, each iterate widened by a tenth of its
+/// width (and a little more) before the test: with `h` small enough for `F` to contract, a few
+/// iterations suffice.
 fn apriori_enclosure(dynamics: &dyn Dynamics, x0: &[Interval], u: &[f64], h: f64) -> Option<Vec<Interval>> {
     let time = Interval::new(0.0, h);
     let picard = |e: &[Interval]| -> Option<Vec<Interval>> {
         let f = dynamics.vector_field_enclosure(e, u)?;
-        Some(x0.iter().zip(&f).map(|(x, fi)| x.add(fi.mul(time))).collect())
+        Some(x0.iter().zip(&f).map(|(x, fi)| *x + *fi * time).collect())
     };
     let mut e = picard(x0)?;
-    for _ in 0..12 {
-        // Inflate by the guess's own width and a small absolute amount.
+    for _ in 0..APRIORI_ITERATIONS {
         let inflated: Vec<Interval> = e
             .iter()
             .map(|i| {
-                let grow = (i.hi - i.lo) + 1e-12 * (1.0 + i.lo.abs().max(i.hi.abs()));
+                let grow = 0.1 * (i.hi - i.lo) + 1e-12 * (1.0 + i.lo.abs().max(i.hi.abs()));
                 Interval::new(i.lo - grow, i.hi + grow)
             })
             .collect();
@@ -113,12 +115,15 @@ fn apriori_enclosure(dynamics: &dyn Dynamics, x0: &[Interval], u: &[f64], h: f64
             return None;
         }
         if inflated.iter().zip(&image).all(|(outer, inner)| outer.contains(*inner)) {
-            return Some(inflated);
+            return Some(image);
         }
-        e = inflated.iter().zip(&image).map(|(a, b)| a.hull(*b)).collect();
+        e = image;
     }
     None
 }
+
+/// Picard iterations before a step counts as too long for an a priori enclosure.
+const APRIORI_ITERATIONS: usize = 30;
 
 #[cfg(test)]
 mod tests {
