@@ -244,6 +244,15 @@ impl Posts {
         }
     }
 
+    /// Whether the pair has successors, without forming its post.
+    #[inline]
+    fn is_admissible(&self, pair: usize) -> bool {
+        match self {
+            Posts::Lists { ptr, .. } => ptr[pair + 1] > ptr[pair],
+            Posts::Boxes { extents, strides, .. } => extents[pair * strides.len()] != 0,
+        }
+    }
+
     fn post(&self, pair: usize) -> Post<'_> {
         match self {
             Posts::Lists { ptr, cells } => Post::List(&cells[ptr[pair]..ptr[pair + 1]]),
@@ -573,7 +582,18 @@ impl Abstraction {
 
     /// Whether the input is admissible at the cell (has successors).
     pub fn is_admissible(&self, cell: CellId, input: InputId) -> bool {
-        !self.post(cell, input).is_empty()
+        self.posts.is_admissible(self.pair(cell, input))
+    }
+
+    /// Per pair `cell * n_inputs + input`, whether it is admissible: one linear pass over the
+    /// store (the safety game's start).
+    pub fn admissible_mask(&self) -> Vec<bool> {
+        match &self.posts {
+            Posts::Lists { ptr, .. } => ptr.windows(2).map(|w| w[1] > w[0]).collect(),
+            Posts::Boxes { extents, strides, .. } => {
+                extents.chunks_exact(strides.len()).map(|e| e[0] != 0).collect()
+            }
+        }
     }
 
     /// The admissible inputs of a cell, ascending.

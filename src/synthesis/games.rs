@@ -20,26 +20,30 @@ pub fn safety(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
     let n_cells = abstraction.n_cells();
     let n_inputs = abstraction.n_inputs();
     // alive[pair]: the pair is still a candidate; live[cell]: how many candidate pairs it has.
-    let mut alive = vec![false; n_cells * n_inputs];
-    let mut live = vec![0usize; n_cells];
+    // The cells that lose their last candidate wait on a stack: the fixed point does not depend
+    // on the order in which they are processed.
+    let mut alive = abstraction.admissible_mask();
+    let mut live = vec![0u32; n_cells];
     let mut winning = vec![false; n_cells];
-    let mut queue = VecDeque::new();
-    for c in 0..n_cells {
-        let cell = CellId(c as u32);
+    let mut losing = Vec::new();
+    for (c, pairs) in alive.chunks_exact_mut(n_inputs.max(1)).enumerate() {
         if safe[c] {
-            for u in abstraction.admissible_inputs(cell) {
-                alive[c * n_inputs + u.index()] = true;
-                live[c] += 1;
-            }
+            live[c] = pairs.iter().map(|a| u32::from(*a)).sum();
+        } else {
+            pairs.fill(false);
         }
         if live[c] > 0 {
             winning[c] = true;
         } else {
-            queue.push_back(cell);
+            losing.push(CellId(c as u32));
         }
     }
-    while let Some(bad) = queue.pop_front() {
-        crate::interrupt::check(STAGE)?;
+    let mut popped = 0usize;
+    while let Some(bad) = losing.pop() {
+        popped += 1;
+        if popped.is_multiple_of(1024) {
+            crate::interrupt::check(STAGE)?;
+        }
         for (cell, input) in abstraction.pre(bad) {
             let pair = cell.index() * n_inputs + input.index();
             if alive[pair] {
@@ -47,11 +51,12 @@ pub fn safety(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
                 live[cell.index()] -= 1;
                 if live[cell.index()] == 0 && winning[cell.index()] {
                     winning[cell.index()] = false;
-                    queue.push_back(cell);
+                    losing.push(cell);
                 }
             }
         }
     }
+    crate::interrupt::check(STAGE)?;
     Ok(winning)
 }
 
