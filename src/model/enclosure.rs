@@ -56,14 +56,9 @@ pub fn enclose_flow(
     for k in 0..steps {
         let t_secs = k as f64 * h;
         let point: Vec<Interval> = centre.iter().map(|c| Interval::point(*c)).collect();
-        let apriori = apriori_enclosure(dynamics, &point, u, h).ok_or(
-            if dynamics.vector_field_enclosure(&point, u).is_none() {
-                EnclosureFailure::Unsupported
-            } else {
-                EnclosureFailure::NoAprioriEnclosure(t_secs)
-            },
-        )?;
         let f = dynamics.vector_field_enclosure(&point, u).ok_or(EnclosureFailure::Unsupported)?;
+        let apriori =
+            apriori_enclosure(dynamics, &point, u, h).ok_or(EnclosureFailure::NoAprioriEnclosure(t_secs))?;
         let g = dynamics.second_derivative_enclosure(&apriori, u).ok_or(EnclosureFailure::Unsupported)?;
         let half_h2 = Interval::point(h).mul(Interval::point(h)).scale(0.5);
         let spread = spread(step_growth, &radius);
