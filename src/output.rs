@@ -128,13 +128,8 @@ impl Write for Sealer<'_> {
     }
 }
 
-/// [`write_atomically`] for an export: `write` produces one JSON object, to which the checksum
-/// member is appended as its last member.
-pub fn write_sealed(path: &Path, write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    write_atomically(path, |out| seal(out, write))
-}
-
-/// Writes the JSON object `write` produces to `out`, sealed (see [`write_sealed`]).
+/// Writes the JSON object `write` produces to `out`, sealed: the checksum member is appended as
+/// its last member (every exporter calls this, so each export is sealed wherever it is written).
 pub fn seal(
     out: &mut dyn Write,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
@@ -144,8 +139,8 @@ pub fn seal(
     sealer.finish()
 }
 
-/// Checks the seal of an export's text: it must end with the checksum member that
-/// [`write_sealed`] appends, and the checksum must match every byte before it. Returns the
+/// Checks the seal of an export's text: it must end with the checksum member that [`seal`]
+/// appends, and the checksum must match every byte before it. Returns the
 /// problem in words (truncated, edited, no checksum) for the caller to attach to the file name.
 pub fn verify_sealed(text: &str) -> std::result::Result<(), String> {
     let body = text.trim_end();
@@ -197,15 +192,7 @@ pub struct ExportHeader {
 pub fn verify_export(text: &str) -> std::result::Result<ExportHeader, String> {
     let (format, version) = peek_header(text);
     if let Some(format) = &format {
-        let expected = export_version(format);
-        if expected == 0 {
-            return Err(format!("is a {format:?} file, not one of symbench's exports"));
-        }
-        if let Some(version) = version.filter(|v| *v != expected) {
-            return Err(format!(
-                "is {format} version {version}; this symbench reads version {expected}: export it again"
-            ));
-        }
+        check_header(format, version)?;
     }
     verify_sealed(text)?;
     #[derive(serde::Deserialize)]
@@ -214,12 +201,21 @@ pub fn verify_export(text: &str) -> std::result::Result<ExportHeader, String> {
         version: u64,
     }
     let header: Header = serde_json::from_str(text).map_err(|e| format!("is not a symbench export ({e})"))?;
-    match export_version(&header.format) {
-        0 => Err(format!("is a {:?} file, not one of symbench's exports", header.format)),
-        v if v != header.version => {
-            Err(format!("has version {}; this symbench reads version {v}", header.version))
+    check_header(&header.format, Some(header.version))?;
+    Ok(ExportHeader { format: header.format, version: header.version })
+}
+
+/// A known format and, if given, the version this build reads.
+fn check_header(format: &str, version: Option<u64>) -> std::result::Result<(), String> {
+    let expected = export_version(format);
+    if expected == 0 {
+        return Err(format!("is a {format:?} file, not one of symbench's exports"));
+    }
+    match version {
+        Some(v) if v != expected => {
+            Err(format!("is {format} version {v}; this symbench reads version {expected}: export it again"))
         }
-        _ => Ok(ExportHeader { format: header.format, version: header.version }),
+        _ => Ok(()),
     }
 }
 

@@ -88,11 +88,6 @@ impl Interval {
         self.lo <= other.lo && other.hi <= self.hi
     }
 
-    /// The smallest interval holding both.
-    pub fn hull(self, other: Interval) -> Interval {
-        Interval { lo: self.lo.min(other.lo), hi: self.hi.max(other.hi) }
-    }
-
     /// `c · self` for a number `c`.
     pub fn scale(self, c: f64) -> Interval {
         self.mul(Interval::point(c))
