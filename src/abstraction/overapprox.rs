@@ -9,7 +9,7 @@ use crate::abstraction::params::{AbstractionParams, GrowthBound, Integration, No
 use crate::error::{Error, Result, number};
 use crate::math::{BoxN, LinearGrowth, Rk4};
 use crate::model::enclosure::{EnclosureFailure, enclose_flow};
-use crate::model::{Dynamics, metzler_bound_violation};
+use crate::model::{Dynamics, LANES, metzler_bound_violation};
 use crate::space::grid::{Cell, CellId, CellRange, Partition};
 
 /// The successors of one (cell, input) pair before storage.
@@ -20,6 +20,9 @@ pub enum Successors {
     /// The cells meeting the box.
     Cells(CellRange),
 }
+
+/// The most state dimensions the build's allocation-free path handles.
+pub const FAST_DIM: usize = 8;
 
 /// The one-step over-approximation of eq. (10), made sound: precomputed growth data per input,
 /// usable for building the whole abstraction and for showing single reach boxes.
@@ -400,9 +403,53 @@ impl<'a> Overapproximation<'a> {
         Ok(BoxN::new(lo, hi))
     }
 
+    /// Whether [`Overapproximation::reach_bounds`] takes its allocation-free path: the Metzler
+    /// bound, RK4, at most [`FAST_DIM`] dimensions.
+    fn fast_path(&self) -> bool {
+        self.partition.dim() <= FAST_DIM
+            && matches!(self.params.growth_bound, GrowthBound::Metzler)
+            && self.params.integration == Integration::Rk4
+    }
+
+    /// The nominal start point of the cell and the deviation `r0` around it, into `start` and `r0`
+    /// (as [`Overapproximation::nominal_start`] and [`Overapproximation::initial_radius`]).
+    fn start_and_deviation(&self, cell: &Cell, start: &mut [f64], r0: &mut [f64]) {
+        for i in 0..start.len() {
+            start[i] = match self.params.nominal_start {
+                NominalStart::Q => cell.q[i],
+                NominalStart::Centre => 0.5 * (cell.lo[i] + cell.hi[i]),
+            };
+            r0[i] = (start[i] - cell.lo[i]).max(cell.hi[i] - start[i]).max(0.0);
+        }
+    }
+
+    /// The reach box `x ± (e^{L tau} r0 + margin)` around the nominal successor `x` into `lo` and
+    /// `hi`, or the error naming the cell if `x` is not finite.
+    fn finish_bounds(
+        &self,
+        cell: &Cell,
+        input: InputId,
+        (start, r0, x): (&[f64], &[f64], &[f64]),
+        rk4: &mut Rk4,
+        lo: &mut [f64],
+        hi: &mut [f64],
+    ) -> Result<()> {
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(self.non_finite(Some(cell.id), start, input, rk4));
+        }
+        let mut radius = [0.0f64; FAST_DIM];
+        let radius = &mut radius[..x.len()];
+        self.metzler[input.index()].apply_into(r0, radius);
+        for i in 0..x.len() {
+            let r = radius[i] + self.params.integration_margin;
+            (lo[i], hi[i]) = (x[i] - r, x[i] + r);
+        }
+        Ok(())
+    }
+
     /// [`Overapproximation::reach_box`] into `lo` and `hi`, with the same operations in the same
-    /// order (so the same bits) and, for the Metzler bound in at most 8 dimensions, no
-    /// allocation (the build's hot path).
+    /// order (so the same bits) and, for the Metzler bound in at most [`FAST_DIM`] dimensions,
+    /// no allocation (the build's hot path).
     pub fn reach_bounds(
         &self,
         cell: &Cell,
@@ -411,33 +458,53 @@ impl<'a> Overapproximation<'a> {
         lo: &mut [f64],
         hi: &mut [f64],
     ) -> Result<()> {
-        const N: usize = 8;
-        let n = cell.lo.len();
-        let validated = self.params.integration == Integration::Validated;
-        if n > N || !matches!(self.params.growth_bound, GrowthBound::Metzler) || validated {
+        if !self.fast_path() {
             let reach = self.reach_box(cell, input, rk4)?;
             lo.copy_from_slice(&reach.lo);
             hi.copy_from_slice(&reach.hi);
             return Ok(());
         }
-        let (mut start, mut r0, mut radius) = ([0.0f64; N], [0.0f64; N], [0.0f64; N]);
-        for i in 0..n {
-            start[i] = match self.params.nominal_start {
-                NominalStart::Q => cell.q[i],
-                NominalStart::Centre => 0.5 * (cell.lo[i] + cell.hi[i]),
-            };
-            r0[i] = (start[i] - cell.lo[i]).max(cell.hi[i] - start[i]).max(0.0);
-        }
-        let u = self.inputs.input(input);
+        let n = cell.lo.len();
+        let (mut start, mut r0) = ([0.0f64; FAST_DIM], [0.0f64; FAST_DIM]);
+        self.start_and_deviation(cell, &mut start[..n], &mut r0[..n]);
         let mut x = start;
+        let u = self.inputs.input(input);
         self.dynamics.flow(&mut x[..n], u, self.params.tau_secs, self.params.nominal_substeps, rk4);
-        if x[..n].iter().any(|v| !v.is_finite()) {
-            return Err(self.non_finite(Some(cell.id), &start[..n], input, rk4));
+        self.finish_bounds(cell, input, (&start[..n], &r0[..n], &x[..n]), rk4, lo, hi)
+    }
+
+    /// [`Overapproximation::reach_bounds`] of [`LANES`] cells under one input, their nominal
+    /// flows integrated together ([`Dynamics::flow_lanes`]): the same bits as one by one. Cell
+    /// `k`'s box goes to `lo[k * n..(k + 1) * n]` and `hi[...]`.
+    pub fn reach_bounds_lanes(
+        &self,
+        cells: &[Cell; LANES],
+        input: InputId,
+        rk4: &mut Rk4,
+        lo: &mut [f64],
+        hi: &mut [f64],
+    ) -> Result<()> {
+        let n = self.partition.dim();
+        let (lo, hi) = (lo.chunks_exact_mut(n), hi.chunks_exact_mut(n));
+        if !self.fast_path() {
+            for ((cell, lo), hi) in cells.iter().zip(lo).zip(hi) {
+                self.reach_bounds(cell, input, rk4, lo, hi)?;
+            }
+            return Ok(());
         }
-        self.metzler[input.index()].apply_into(&r0[..n], &mut radius[..n]);
-        for i in 0..n {
-            let r = radius[i] + self.params.integration_margin;
-            (lo[i], hi[i]) = (x[i] - r, x[i] + r);
+        let (mut starts, mut r0s) = ([0.0f64; FAST_DIM * LANES], [0.0f64; FAST_DIM * LANES]);
+        let (starts, r0s) = (&mut starts[..n * LANES], &mut r0s[..n * LANES]);
+        for ((cell, start), r0) in cells.iter().zip(starts.chunks_exact_mut(n)).zip(r0s.chunks_exact_mut(n)) {
+            self.start_and_deviation(cell, start, r0);
+        }
+        let mut xs = [0.0f64; FAST_DIM * LANES];
+        let xs = &mut xs[..n * LANES];
+        xs.copy_from_slice(starts);
+        let u = self.inputs.input(input);
+        self.dynamics.flow_lanes(xs, u, self.params.tau_secs, self.params.nominal_substeps, rk4);
+        let lanes = starts.chunks_exact(n).zip(r0s.chunks_exact(n)).zip(xs.chunks_exact(n));
+        for ((cell, ((start, r0), x)), (lo, hi)) in cells.iter().zip(lanes).zip(lo.zip(hi)) {
+            self.finish_bounds(cell, input, (start, r0, x), rk4, lo, hi)?;
         }
         Ok(())
     }

@@ -1,7 +1,8 @@
 //! The pre lists of a transition relation: for each successor cell, the pairs `cell * n_inputs +
-//! input` that lead to it, ascending, delta-encoded as LEB128 varints (the first pair absolute).
-//! Predecessors of a cell are its neighbours, so most deltas fit one or two bytes, against four for
-//! a plain `u32` list; the worklist fixed points read each list once, front to back.
+//! input` that lead to it, ascending, delta-encoded as LEB128 varints (the first pair as its
+//! delta from 0). Predecessors of a cell are its neighbours, so most deltas fit one or two bytes,
+//! against four for a plain `u32` list; the worklist fixed points read each list once, front to
+//! back.
 
 use std::ops::Range;
 
@@ -27,6 +28,10 @@ fn varint_len(v: u32) -> usize {
 }
 
 fn write_varint(out: &mut [u8], mut v: u32) -> usize {
+    if v < 0x80 {
+        out[0] = v as u8;
+        return 1;
+    }
     let mut i = 0;
     while v >= 0x80 {
         out[i] = (v as u8) | 0x80;
@@ -52,12 +57,12 @@ impl PreLists {
         let sizes: Vec<Vec<usize>> = slabs
             .par_iter()
             .map(|slab| {
+                // The first pair of a list is its delta from 0: the encoding needs no first-pair test.
                 let mut size = vec![0usize; slab.len()];
-                let mut last = vec![u32::MAX; slab.len()];
+                let mut last = vec![0u32; slab.len()];
                 transitions.visit(slab.clone(), |pair, s| {
                     let k = s - slab.start;
-                    let delta = if last[k] == u32::MAX { pair } else { pair - last[k] };
-                    size[k] += varint_len(delta);
+                    size[k] += varint_len(pair - last[k]);
                     last[k] = pair;
                 });
                 size
@@ -79,11 +84,10 @@ impl PreLists {
         chunks.into_par_iter().zip(slabs.par_iter()).for_each(|(chunk, slab)| {
             let base = ptr[slab.start];
             let mut fill: Vec<usize> = ptr[slab.start..slab.end].iter().map(|p| p - base).collect();
-            let mut last = vec![u32::MAX; slab.len()];
+            let mut last = vec![0u32; slab.len()];
             transitions.visit(slab.clone(), |pair, s| {
                 let k = s - slab.start;
-                let delta = if last[k] == u32::MAX { pair } else { pair - last[k] };
-                fill[k] += write_varint(&mut chunk[fill[k]..], delta);
+                fill[k] += write_varint(&mut chunk[fill[k]..], pair - last[k]);
                 last[k] = pair;
             });
         });

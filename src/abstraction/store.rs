@@ -14,7 +14,8 @@ use crate::abstraction::overapprox::{Overapproximation, Successors};
 use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
 use crate::abstraction::pre_lists::{self, PreLists, Transitions};
 use crate::error::{Error, Result};
-use crate::math::{BoxN, Rk4};
+use crate::math::{BoxN, DivU32, Rk4};
+use crate::model::LANES;
 use crate::space::grid::{Cell, CellId, Partition};
 
 /// The largest number of (cell, input) pairs an abstraction may have: about 30 bytes of row
@@ -101,6 +102,34 @@ struct Row {
     nominal: Vec<u32>,
     /// A box had more than 255 cells along an axis: the build is redone with lists.
     too_wide: bool,
+    /// The row's transitions, admissible pairs and self-loops, counted as they are pushed.
+    counts_so_far: RelationCounts,
+}
+
+/// The counts of [`AbstractionStats`] that describe the relation: transitions, admissible pairs
+/// and self-loops.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct RelationCounts {
+    transitions: usize,
+    admissible_pairs: usize,
+    self_loops: usize,
+}
+
+impl RelationCounts {
+    /// Counts one admissible pair with `successors` cells, `self_loop` if its own cell is one.
+    fn add_pair(&mut self, successors: usize, self_loop: bool) {
+        self.transitions += successors;
+        self.admissible_pairs += 1;
+        self.self_loops += usize::from(self_loop);
+    }
+
+    fn sum(self, other: RelationCounts) -> RelationCounts {
+        RelationCounts {
+            transitions: self.transitions + other.transitions,
+            admissible_pairs: self.admissible_pairs + other.admissible_pairs,
+            self_loops: self.self_loops + other.self_loops,
+        }
+    }
 }
 
 /// The nominal successor of an inadmissible pair.
@@ -117,6 +146,7 @@ impl Row {
             extents: Vec::with_capacity(boxes * dim),
             nominal: Vec::with_capacity(n_pairs),
             too_wide: false,
+            counts_so_far: RelationCounts::default(),
         }
     }
 
@@ -130,20 +160,23 @@ impl Row {
         self.nominal.push(NO_CELL);
     }
 
-    /// Appends the successor list of one more input (in input order).
-    fn push_list(&mut self, over: &Overapproximation<'_>, reach: &BoxN) {
+    /// Appends the successor list of one more input (in input order) of the cell `own`.
+    fn push_list(&mut self, over: &Overapproximation<'_>, own: CellId, reach: &BoxN) {
         let partition = over.partition();
         let Successors::Cells(range) = over.successors(reach) else {
             return self.push_inadmissible(partition.dim(), false);
         };
         let before = self.succs.len();
         partition.for_each_in_range(&range, |id| self.succs.push(id));
-        self.counts.push((self.succs.len() - before) as u32);
+        let list = &self.succs[before..];
+        self.counts_so_far.add_pair(list.len(), list.binary_search(&own).is_ok());
+        self.counts.push(list.len() as u32);
         self.nominal.push(partition.cell_of(&reach.centre()).map_or(NO_CELL, |c| c.0));
     }
 
-    /// Appends the successor box of the reach box `[lo, hi]` (in input order), allocating nothing.
-    fn push_grid_box(&mut self, over: &Overapproximation<'_>, lo: &[f64], hi: &[f64]) {
+    /// Appends the successor box of the reach box `[lo, hi]` (in input order) of the cell whose
+    /// grid index per axis is `own`, allocating nothing.
+    fn push_grid_box(&mut self, over: &Overapproximation<'_>, own: &[usize], lo: &[f64], hi: &[f64]) {
         let partition = over.partition();
         let dim = lo.len();
         let mut range = [(0usize, 0usize); MAX_BOX_DIM];
@@ -152,6 +185,9 @@ impl Row {
         }
         let strides = partition.strides();
         self.firsts.push((0..dim).map(|i| range[i].0 * strides[i]).sum::<usize>() as u32);
+        let successors = range[..dim].iter().map(|(lo, hi)| hi - lo + 1).product();
+        let self_loop = range[..dim].iter().zip(own).all(|((lo, hi), j)| lo <= j && j <= hi);
+        self.counts_so_far.add_pair(successors, self_loop);
         for (lo, hi) in &range[..dim] {
             let extent = hi - lo + 1;
             self.too_wide |= extent > usize::from(u8::MAX);
@@ -178,6 +214,8 @@ fn build_row(
     let dim = over.partition().dim();
     let translated = classes.map(|classes| (classes, classes.class_of(cell.id), over.nominal_start(cell)));
     let (mut lo, mut hi) = ([0.0f64; MAX_BOX_DIM], [0.0f64; MAX_BOX_DIM]);
+    let own = if boxes { grid_index(over.partition(), cell.id) } else { [0; MAX_BOX_DIM] };
+    let own = &own[..dim];
     for input in over.inputs().input_ids() {
         match (&translated, boxes) {
             (Some((classes, class, start)), true) => {
@@ -186,18 +224,80 @@ fn build_row(
                     let centre = start[i] + displacement[i];
                     (lo[i], hi[i]) = (centre - radius[i], centre + radius[i]);
                 }
-                row.push_grid_box(over, &lo[..dim], &hi[..dim]);
+                row.push_grid_box(over, own, &lo[..dim], &hi[..dim]);
             }
             (Some((classes, class, start)), false) => {
                 let (displacement, radius) = classes.motion(*class, input);
                 let centre: Vec<f64> = start.iter().zip(displacement).map(|(s, d)| s + d).collect();
-                row.push_list(over, &BoxN::around(&centre, radius));
+                row.push_list(over, cell.id, &BoxN::around(&centre, radius));
             }
             (None, true) => {
                 over.reach_bounds(cell, input, rk4, &mut lo[..dim], &mut hi[..dim])?;
-                row.push_grid_box(over, &lo[..dim], &hi[..dim]);
+                row.push_grid_box(over, own, &lo[..dim], &hi[..dim]);
             }
-            (None, false) => row.push_list(over, &over.reach_box(cell, input, rk4)?),
+            (None, false) => row.push_list(over, cell.id, &over.reach_box(cell, input, rk4)?),
+        }
+    }
+    Ok(())
+}
+
+/// The grid index per axis of a cell of a product grid.
+fn grid_index(partition: &Partition, id: CellId) -> [usize; MAX_BOX_DIM] {
+    let mut own = [0usize; MAX_BOX_DIM];
+    let mut rest = id.index();
+    for (j, stride) in own.iter_mut().zip(partition.strides()) {
+        (*j, rest) = (rest / stride, rest % stride);
+    }
+    own
+}
+
+/// A worker's scratch: an RK4, a group of [`LANES`] cells, and their reach boxes under every
+/// input (`[input][lane][axis]`).
+struct Scratch {
+    rk4: Rk4,
+    cells: [Cell; LANES],
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(partition: &Partition, n_inputs: usize) -> Self {
+        let dim = partition.dim();
+        Scratch {
+            rk4: Rk4::new(dim),
+            cells: std::array::from_fn(|_| partition.cell(CellId(0))),
+            lo: vec![0.0; n_inputs * LANES * dim],
+            hi: vec![0.0; n_inputs * LANES * dim],
+        }
+    }
+}
+
+/// [`build_row`] of the first `group` cells of the scratch, in order: a full group of box rows
+/// integrated together ([`Overapproximation::reach_bounds_lanes`]), the same bits as one by one.
+fn build_group(
+    over: &Overapproximation<'_>,
+    classes: Option<&ClassMotions>,
+    scratch: &mut Scratch,
+    group: usize,
+    row: &mut Row,
+    boxes: bool,
+) -> Result<()> {
+    let Scratch { rk4, cells, lo, hi } = scratch;
+    if group < LANES || classes.is_some() || !boxes {
+        return cells[..group].iter().try_for_each(|cell| build_row(over, classes, cell, rk4, row, boxes));
+    }
+    let (dim, n_inputs) = (over.partition().dim(), over.inputs().n_inputs());
+    let block = LANES * dim;
+    for (input, (lo, hi)) in
+        over.inputs().input_ids().zip(lo.chunks_exact_mut(block).zip(hi.chunks_exact_mut(block)))
+    {
+        over.reach_bounds_lanes(cells, input, rk4, lo, hi)?;
+    }
+    for (lane, cell) in cells.iter().enumerate() {
+        let own = grid_index(over.partition(), cell.id);
+        for input in 0..n_inputs {
+            let at = (input * LANES + lane) * dim;
+            row.push_grid_box(over, &own[..dim], &lo[at..at + dim], &hi[at..at + dim]);
         }
     }
     Ok(())
@@ -253,6 +353,30 @@ impl Posts {
         }
     }
 
+    /// The relation's counts by one pass over the pairs.
+    fn count(&self, n_inputs: usize) -> RelationCounts {
+        let n_pairs = self.n_pairs();
+        (0..n_pairs)
+            .into_par_iter()
+            .map(|pair| {
+                let post = self.post(pair);
+                let mut counts = RelationCounts::default();
+                if !post.is_empty() {
+                    counts.add_pair(post.len(), post.contains(CellId((pair / n_inputs) as u32)));
+                }
+                counts
+            })
+            .reduce(RelationCounts::default, RelationCounts::sum)
+    }
+
+    /// The number of pairs.
+    fn n_pairs(&self) -> usize {
+        match self {
+            Posts::Lists { ptr, .. } => ptr.len() - 1,
+            Posts::Boxes { firsts, .. } => firsts.len(),
+        }
+    }
+
     fn post(&self, pair: usize) -> Post<'_> {
         match self {
             Posts::Lists { ptr, cells } => Post::List(&cells[ptr[pair]..ptr[pair + 1]]),
@@ -297,18 +421,34 @@ impl<'a> SlabbedPosts<'a> {
             Posts::Boxes { firsts, extents, strides, .. } => (firsts, extents, strides),
         };
         let (dim, stride0) = (strides.len(), strides[0] as usize);
-        let mut ranges = vec![(usize::MAX, 0usize); slabs.len()];
-        for (pair, first) in firsts.iter().enumerate() {
-            let ext0 = usize::from(extents[pair * dim]);
-            if ext0 == 0 {
-                continue;
-            }
-            let (lo, hi) = (*first as usize, (*first as usize / stride0 + ext0) * stride0);
-            let from = slabs.partition_point(|s| s.end <= lo);
-            for s in (from..slabs.len()).take_while(|s| slabs[*s].start < hi) {
-                ranges[s] = (ranges[s].0.min(pair), ranges[s].1.max(pair + 1));
-            }
-        }
+        let by_stride0 = DivU32::new(strides[0]);
+        let empty = || vec![(usize::MAX, 0usize); slabs.len()];
+        let widen = |mut a: Vec<(usize, usize)>, b: Vec<(usize, usize)>| {
+            a.iter_mut().zip(b).for_each(|(a, b)| *a = (a.0.min(b.0), a.1.max(b.1)));
+            a
+        };
+        // Per slab the lowest and one past the highest pair reaching it, over blocks of pairs in
+        // parallel (min and max do not depend on the order of the blocks).
+        let ranges = firsts
+            .par_chunks(PAIR_BLOCK)
+            .enumerate()
+            .fold(empty, |mut ranges, (block, firsts)| {
+                for (offset, first) in firsts.iter().enumerate() {
+                    let pair = block * PAIR_BLOCK + offset;
+                    let ext0 = usize::from(extents[pair * dim]);
+                    if ext0 == 0 {
+                        continue;
+                    }
+                    let lo = *first as usize;
+                    let hi = (by_stride0.div_rem(*first).0 as usize + ext0) * stride0;
+                    let from = slabs.partition_point(|s| s.end <= lo);
+                    for s in (from..slabs.len()).take_while(|s| slabs[*s].start < hi) {
+                        ranges[s] = (ranges[s].0.min(pair), ranges[s].1.max(pair + 1));
+                    }
+                }
+                ranges
+            })
+            .reduce(empty, widen);
         let pair_ranges = slabs.iter().zip(ranges).map(|(s, (a, b))| (s.start, a.min(b)..b)).collect();
         SlabbedPosts { posts, pair_ranges }
     }
@@ -344,11 +484,15 @@ impl Posts {
             }
             Posts::Boxes { firsts, extents, strides, .. } => {
                 let (dim, stride0) = (strides.len(), strides[0] as usize);
+                let by_stride0 = DivU32::new(strides[0]);
                 let (slab_lo, slab_hi) = (successors.start / stride0, successors.end.div_ceil(stride0));
                 for pair in pairs {
                     let first = &firsts[pair];
                     let ext = &extents[pair * dim..(pair + 1) * dim];
-                    let lo0 = *first as usize / stride0;
+                    if ext[0] == 0 {
+                        continue;
+                    }
+                    let lo0 = by_stride0.div_rem(*first).0 as usize;
                     let (from, to) = (lo0.max(slab_lo), (lo0 + usize::from(ext[0])).min(slab_hi));
                     if from >= to {
                         continue;
@@ -472,6 +616,7 @@ impl Abstraction {
     /// The store from per-cell list rows.
     fn from_rows(n_cells: usize, n_inputs: usize, rows: Vec<Row>) -> Self {
         let n_transitions: usize = rows.iter().map(|r| r.succs.len()).sum();
+        let counts = rows.iter().fold(RelationCounts::default(), |a, r| a.sum(r.counts_so_far));
         let mut ptr = Vec::with_capacity(n_cells * n_inputs + 1);
         let mut cells = Vec::with_capacity(n_transitions);
         let mut nominal = Vec::with_capacity(n_cells * n_inputs);
@@ -485,20 +630,26 @@ impl Abstraction {
             cells.extend(row.succs);
             nominal.extend(row.nominal);
         }
-        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr, cells }, nominal)
+        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr, cells }, nominal, Some(counts))
     }
 
     /// The store from per-cell box rows.
     fn from_box_rows(partition: &Partition, n_inputs: usize, rows: Vec<Row>) -> Self {
-        let n_pairs = partition.n_cells() * n_inputs;
-        let (mut firsts, mut extents) =
-            (Vec::with_capacity(n_pairs), Vec::with_capacity(n_pairs * partition.dim()));
-        let mut nominal = Vec::with_capacity(n_pairs);
-        for row in rows {
-            firsts.extend(row.firsts);
-            extents.extend(row.extents);
-            nominal.extend(row.nominal);
-        }
+        let (n_pairs, dim) = (partition.n_cells() * n_inputs, partition.dim());
+        let counts = rows.iter().fold(RelationCounts::default(), |a, r| a.sum(r.counts_so_far));
+        // Every row but the last holds ROW_CELLS cells: copied into place in parallel.
+        let row_pairs = (ROW_CELLS * n_inputs).max(1);
+        let (mut firsts, mut extents, mut nominal) =
+            (vec![0; n_pairs], vec![0; n_pairs * dim], vec![0; n_pairs]);
+        rows.into_par_iter()
+            .zip(firsts.par_chunks_mut(row_pairs))
+            .zip(extents.par_chunks_mut(row_pairs * dim))
+            .zip(nominal.par_chunks_mut(row_pairs))
+            .for_each(|(((row, firsts), extents), nominal)| {
+                firsts.copy_from_slice(&row.firsts);
+                extents.copy_from_slice(&row.extents);
+                nominal.copy_from_slice(&row.nominal);
+            });
         let strides = partition.strides().iter().map(|s| *s as u32).collect();
         let shape = partition.axes().iter().map(|a| a.n_cells() as u32).collect();
         Abstraction::from_posts(
@@ -506,6 +657,7 @@ impl Abstraction {
             n_inputs,
             Posts::Boxes { firsts, extents, strides, shape },
             nominal,
+            Some(counts),
         )
     }
 
@@ -521,21 +673,22 @@ impl Abstraction {
         nominal: Vec<Option<CellId>>,
     ) -> Self {
         let nominal = nominal.into_iter().map(|c| c.map_or(NO_CELL, |c| c.0)).collect();
-        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr: post_ptr, cells: post }, nominal)
+        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr: post_ptr, cells: post }, nominal, None)
     }
 
-    /// Encodes the pre lists and computes the figures.
-    fn from_posts(n_cells: usize, n_inputs: usize, posts: Posts, nominal: Vec<u32>) -> Self {
+    /// Encodes the pre lists and computes the figures; `counts` are the relation's counts if the
+    /// rows counted them as they were built, else they are counted here.
+    fn from_posts(
+        n_cells: usize,
+        n_inputs: usize,
+        posts: Posts,
+        nominal: Vec<u32>,
+        counts: Option<RelationCounts>,
+    ) -> Self {
         let slabs = posts.slabs(n_cells);
         let pre = PreLists::encode(n_cells, &SlabbedPosts::new(&posts, &slabs), &slabs);
-        let (transitions, admissible_pairs, self_loops) = (0..n_cells * n_inputs)
-            .into_par_iter()
-            .map(|pair| {
-                let post = posts.post(pair);
-                let self_loop = post.contains(CellId((pair / n_inputs) as u32));
-                (post.len(), usize::from(!post.is_empty()), usize::from(self_loop))
-            })
-            .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        let RelationCounts { transitions, admissible_pairs, self_loops } =
+            counts.unwrap_or_else(|| posts.count(n_inputs));
         let store_bytes = posts.bytes() + pre.bytes() + nominal.len() * size_of::<u32>();
         let stats = AbstractionStats {
             cells: n_cells,
@@ -603,8 +756,11 @@ impl Abstraction {
 
     /// The pairs (cell, input) whose successors contain `succ`, ascending by pair.
     pub fn pre(&self, succ: CellId) -> impl Iterator<Item = (CellId, InputId)> + '_ {
-        let n_inputs = self.n_inputs as u32;
-        self.pre.pairs(succ.index()).map(move |p| (CellId(p / n_inputs), InputId(p % n_inputs)))
+        let by_inputs = DivU32::new(self.n_inputs.max(1) as u32);
+        self.pre.pairs(succ.index()).map(move |p| {
+            let (cell, input) = by_inputs.div_rem(p);
+            (CellId(cell), InputId(input))
+        })
     }
 
     /// The cell of the nominal successor of a pair (the centre of its reach box), if known.
@@ -642,19 +798,28 @@ fn build_rows(
     (0..n_cells.div_ceil(ROW_CELLS))
         .into_par_iter()
         .map_init(
-            || (Rk4::new(dim), partition.cell(CellId(0))),
-            |(rk4, cell), chunk| -> Result<Row> {
+            || Scratch::new(partition, n_inputs),
+            |scratch, chunk| -> Result<Row> {
                 crate::interrupt::check("the abstraction")?;
                 let cells = chunk * ROW_CELLS..((chunk + 1) * ROW_CELLS).min(n_cells);
                 let mut row = Row::with_capacity(cells.len() * n_inputs, dim, boxes);
+                // Cells wait in the scratch until a group of LANES is full or a skipped cell comes.
+                let mut group = 0;
                 for c in cells.clone() {
                     if skip.get(c) == Some(&true) {
+                        build_group(over, classes, scratch, group, &mut row, boxes)?;
+                        group = 0;
                         (0..n_inputs).for_each(|_| row.push_inadmissible(dim, boxes));
-                    } else {
-                        partition.cell_into(CellId(c as u32), cell);
-                        build_row(over, classes, cell, rk4, &mut row, boxes)?;
+                        continue;
+                    }
+                    partition.cell_into(CellId(c as u32), &mut scratch.cells[group]);
+                    group += 1;
+                    if group == LANES {
+                        build_group(over, classes, scratch, group, &mut row, boxes)?;
+                        group = 0;
                     }
                 }
+                build_group(over, classes, scratch, group, &mut row, boxes)?;
                 task.advance(cells.len() as u64);
                 Ok(row)
             },
@@ -662,12 +827,44 @@ fn build_rows(
         .collect()
 }
 
+/// Pairs per block of the parallel scans over the store.
+const PAIR_BLOCK: usize = 1 << 16;
+
 /// Cells per row of the parallel build: enough to amortise a row's allocations.
 const ROW_CELLS: usize = 256;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The counts the rows keep while they are built equal a count over the finished store, on
+    /// a box store (arm-log-fine: no zoom cells) and a list store (paper-zoom), skipped cells
+    /// (the vehicle's obstacles) included.
+    #[test]
+    fn counts_kept_by_the_rows_equal_a_count_of_the_store() {
+        let worlds = [
+            ("worlds/arm-log-fine.toml", include_str!("../../worlds/arm-log-fine.toml")),
+            ("worlds/paper-zoom.toml", include_str!("../../worlds/paper-zoom.toml")),
+        ];
+        for (path, text) in worlds {
+            let world = crate::world::World::parse(text, std::path::Path::new(path)).expect("shipped world");
+            let over = crate::job::synthesize::overapproximation(&world).expect("valid");
+            let n_cells = world.partition.n_cells();
+            let skip: Vec<bool> = (0..n_cells).map(|c| c % 7 == 3).collect();
+            for skip in [&[][..], &skip[..]] {
+                let a = Abstraction::build_except(&over, skip).expect("builds");
+                let counted = a.posts.count(a.n_inputs);
+                let kept = RelationCounts {
+                    transitions: a.stats.transitions,
+                    admissible_pairs: a.stats.admissible_pairs,
+                    self_loops: a.stats.self_loops,
+                };
+                assert_eq!(kept, counted, "{path}, {} skipped", skip.len());
+                assert!(counted.self_loops > 0 && counted.transitions > counted.admissible_pairs, "{path}");
+                assert_eq!(matches!(a.posts, Posts::Boxes { .. }), path.contains("arm"), "{path}");
+            }
+        }
+    }
 
     #[test]
     fn from_transitions_rejects_bad_ids() {

@@ -14,7 +14,8 @@ use crate::abstraction::invariance::ClassMotions;
 use crate::error::{Error, Result};
 use crate::job::synthesize::{skipped_cells, synthesize, world_spec};
 use crate::math::Rk4;
-use crate::space::grid::CellId;
+use crate::model::LANES;
+use crate::space::grid::{Cell, CellId};
 use crate::world::World;
 
 /// A SCOTS v0.2 benchmark and the figures `BENCHMARKS.md` gives for SCOTS on a machine of this
@@ -194,7 +195,8 @@ fn variants(shipped: &World, skip_avoided_cells: bool) -> Vec<(&'static str, Wor
 
 /// Seconds of the work no build can avoid: the nominal integration and the growth bound of
 /// every pair it builds (of every class and input, with invariant coordinates), by the build's
-/// own allocation-free [`Overapproximation::reach_bounds`](crate::abstraction::Overapproximation::reach_bounds), storing nothing.
+/// own allocation-free [`Overapproximation::reach_bounds_lanes`](crate::abstraction::Overapproximation::reach_bounds_lanes)
+/// on groups of [`LANES`] cells, storing nothing.
 pub fn floor_secs(world: &World) -> Result<f64> {
     let over = crate::job::synthesize::overapproximation(world)?;
     let start = Instant::now();
@@ -204,17 +206,30 @@ pub fn floor_secs(world: &World) -> Result<f64> {
         return Ok(start.elapsed().as_secs_f64());
     }
     let skip = skipped_cells(world);
+    let built: Vec<u32> =
+        (0..world.partition.n_cells() as u32).filter(|c| skip.get(*c as usize) != Some(&true)).collect();
     let dim = world.partition.dim();
-    let sum: f64 = (0..world.partition.n_cells() as u32)
-        .into_par_iter()
-        .filter(|c| skip.get(*c as usize) != Some(&true))
+    let sum: f64 = built
+        .par_chunks(LANES)
         .map_init(
-            || (Rk4::new(dim), world.partition.cell(CellId(0)), vec![0.0; dim], vec![0.0; dim]),
-            |(rk4, cell, lo, hi), c| -> Result<f64> {
-                world.partition.cell_into(CellId(c), cell);
+            || {
+                let cells: [Cell; LANES] = std::array::from_fn(|_| world.partition.cell(CellId(0)));
+                (Rk4::new(dim), cells, vec![0.0; LANES * dim], vec![0.0; LANES * dim])
+            },
+            |(rk4, cells, lo, hi), group| -> Result<f64> {
+                for (cell, id) in cells.iter_mut().zip(group) {
+                    world.partition.cell_into(CellId(*id), cell);
+                }
                 let mut sum = 0.0;
                 for input in world.inputs.input_ids() {
-                    over.reach_bounds(cell, input, rk4, lo, hi)?;
+                    if group.len() == LANES {
+                        over.reach_bounds_lanes(cells, input, rk4, lo, hi)?;
+                    } else {
+                        for (k, cell) in cells[..group.len()].iter().enumerate() {
+                            let at = k * dim..(k + 1) * dim;
+                            over.reach_bounds(cell, input, rk4, &mut lo[at.clone()], &mut hi[at])?;
+                        }
+                    }
                     sum += hi[0];
                 }
                 Ok(sum)

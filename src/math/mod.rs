@@ -112,6 +112,45 @@ pub fn rk4_fixed<const N: usize>(
     }
 }
 
+/// [`rk4_fixed`] on `L` independent states at once, stored component by component (`x[i][k]`
+/// is component `i` of lane `k`): each lane undergoes [`rk4_fixed`]'s operations in the same
+/// order, so its result is the same bit for bit. A single RK4 is a chain of dependent additions
+/// and multiplications; `L` independent chains keep the processor's arithmetic units busy and
+/// let the compiler use vector instructions (the build's hot path for cheap vector fields,
+/// [`crate::model::Dynamics::flow_lanes`]).
+pub fn rk4_fixed_lanes<const N: usize, const L: usize>(
+    rhs: impl Fn(&[[f64; L]; N], &mut [[f64; L]; N]),
+    x: &mut [[f64; L]; N],
+    duration_secs: f64,
+    substeps: usize,
+) {
+    let steps = substeps.max(1);
+    let h = duration_secs / steps as f64;
+    let zero = [[0.0; L]; N];
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (zero, zero, zero, zero, zero);
+    let axpy = |tmp: &mut [[f64; L]; N], x: &[[f64; L]; N], a: f64, k: &[[f64; L]; N]| {
+        for i in 0..N {
+            for lane in 0..L {
+                tmp[i][lane] = x[i][lane] + a * k[i][lane];
+            }
+        }
+    };
+    for _ in 0..steps {
+        rhs(x, &mut k1);
+        axpy(&mut tmp, x, 0.5 * h, &k1);
+        rhs(&tmp, &mut k2);
+        axpy(&mut tmp, x, 0.5 * h, &k2);
+        rhs(&tmp, &mut k3);
+        axpy(&mut tmp, x, h, &k3);
+        rhs(&tmp, &mut k4);
+        for i in 0..N {
+            for lane in 0..L {
+                x[i][lane] += h / 6.0 * (k1[i][lane] + 2.0 * k2[i][lane] + 2.0 * k3[i][lane] + k4[i][lane]);
+            }
+        }
+    }
+}
+
 impl Rk4 {
     /// Scratch space for an `n`-dimensional state.
     pub fn new(n: usize) -> Self {
@@ -227,6 +266,35 @@ impl LinearGrowth {
     }
 }
 
+/// Division of 32-bit numbers by a fixed divisor `d` with one multiplication (Lemire, Kaser &
+/// Kurz 2019, "Faster remainder by direct computation", Thm. 1 with F = 64, N = 32):
+/// `M = ceil(2^64 / d)` and `n / d = floor(M n / 2^64)` for every `n < 2^32`. The games turn
+/// every pre-list pair into its cell this way, instead of by a hardware division.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DivU32 {
+    divisor: u32,
+    /// `ceil(2^64 / d)`; unused for `d = 1`, where it would be `2^64`.
+    multiplier: u64,
+}
+
+impl DivU32 {
+    /// Division by `divisor`, which must be at least 1.
+    pub fn new(divisor: u32) -> Self {
+        assert!(divisor > 0, "division by zero");
+        DivU32 { divisor, multiplier: (u64::MAX / u64::from(divisor)).wrapping_add(1) }
+    }
+
+    /// `(n / d, n % d)`.
+    #[inline(always)]
+    pub fn div_rem(self, n: u32) -> (u32, u32) {
+        if self.divisor == 1 {
+            return (n, 0);
+        }
+        let quotient = ((u128::from(self.multiplier) * u128::from(n)) >> 64) as u32;
+        (quotient, n - quotient * self.divisor)
+    }
+}
+
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny deterministic generator for reproducible sampling.
 /// Not for cryptography.
 #[derive(Debug, Clone)]
@@ -263,6 +331,25 @@ impl SplitMix64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The multiply-shift division equals `/` and `%` at the ends of the range, at powers of two
+    /// and their neighbours, and on random pairs.
+    #[test]
+    fn division_by_multiplication_is_exact() {
+        let mut rng = SplitMix64::new(3);
+        let mut divisors = vec![1u32, 2, 3, 7, 25, 49, 1000, u32::MAX - 1, u32::MAX];
+        divisors.extend((1..32).flat_map(|k| [(1u32 << k) - 1, 1 << k, (1 << k) + 1]));
+        divisors.extend((0..200).map(|_| (rng.next_u64() >> (32 + rng.next_u64() % 32)) as u32 | 1));
+        for d in divisors {
+            let div = DivU32::new(d);
+            let mut numbers = vec![0u32, 1, d - 1, d, d.wrapping_add(1), u32::MAX - 1, u32::MAX];
+            numbers.extend((0..200).map(|_| rng.next_u64() as u32));
+            numbers.extend((1..5).map(|k| d.wrapping_mul(k).wrapping_sub(1)));
+            for n in numbers {
+                assert_eq!(div.div_rem(n), (n / d, n % d), "{n} / {d}");
+            }
+        }
+    }
 
     #[test]
     fn rk4_integrates_exponential_decay() {

@@ -11,7 +11,10 @@ use std::ops::{Add, Mul, Sub};
 use nalgebra::DMatrix;
 
 use crate::math::interval::Interval;
-use crate::math::{BoxN, Rk4, SplitMix64, rk4_fixed};
+use crate::math::{BoxN, Rk4, SplitMix64, rk4_fixed, rk4_fixed_lanes};
+
+/// The states [`Dynamics::flow_lanes`] integrates at once.
+pub const LANES: usize = 4;
 
 /// A continuous-time control system `x' = f(x, u)`, `x ∈ R^n`, `u ∈ R^m`.
 pub trait Dynamics: Send + Sync {
@@ -33,6 +36,17 @@ pub trait Dynamics: Send + Sync {
     /// the same operations in the same order, so that the result is the same bit for bit.
     fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, rk4: &mut Rk4) {
         rk4.integrate(|x, dx| self.rhs(x, u, dx), x, duration_secs, substeps);
+    }
+
+    /// [`Dynamics::flow`] of [`LANES`] states at once, lane `k` in `x[k * n..(k + 1) * n]`, each
+    /// lane's result the same bit for bit as `flow`'s. One by one by default; a system with a
+    /// cheap vector field overrides it with [`rk4_fixed_lanes`], whose independent lanes the
+    /// processor overlaps.
+    fn flow_lanes(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, rk4: &mut Rk4) {
+        debug_assert_eq!(x.len(), LANES * self.state_dim());
+        for lane in x.chunks_exact_mut(self.state_dim().max(1)) {
+            self.flow(lane, u, duration_secs, substeps, rk4);
+        }
     }
 
     /// The state coordinates that `f` does not depend on, and whose growth matrix does not either
@@ -254,23 +268,17 @@ impl Dynamics for Vehicle {
         vec![0, 1]
     }
 
-    /// [`Vehicle::rhs`] with `tan(phi)` computed once per period rather than once per stage.
+    /// RK4 of [`Vehicle::rhs`] with the generic RK4's operations in the same order (the same
+    /// bits) but fewer transcendental calls: `tan(phi)` once per period, and a stage whose
+    /// heading has the previous stage's bits reuses its `sin_cos` (stages 2 and 3 always).
     fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
-        let (v, tan_phi) = (u[0], u[1].tan());
-        let tan_alpha = tan_phi / 2.0;
-        let mut s = [x[0], x[1], x[2]];
-        rk4_fixed(
-            |x, dx| {
-                let (sin_theta, cos_theta) = x[2].sin_cos();
-                dx[0] = v * (cos_theta - tan_alpha * sin_theta);
-                dx[1] = v * (sin_theta + tan_alpha * cos_theta);
-                dx[2] = v * tan_phi;
-            },
-            &mut s,
-            duration_secs,
-            substeps,
-        );
-        x.copy_from_slice(&s);
+        VehiclePeriod::new(u, duration_secs, substeps).flow(x);
+    }
+
+    /// [`Vehicle::flow`] on [`LANES`] states, `tan(phi)` computed once for all of them.
+    fn flow_lanes(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
+        let period = VehiclePeriod::new(u, duration_secs, substeps);
+        x.chunks_exact_mut(3).for_each(|state| period.flow(state));
     }
 
     /// Only `theta` enters the vector field, with `|∂x'/∂theta|, |∂y'/∂theta| <= |v|/cos(alpha)
@@ -302,6 +310,67 @@ impl Dynamics for Vehicle {
 
     fn parameters(&self) -> Vec<(String, f64)> {
         Vec::new()
+    }
+}
+
+/// The vehicle's RK4 over one period under one input, with what depends only on the input
+/// computed once: `tan(phi)`, `tan(alpha) = tan(phi)/2` and `theta' = v tan(phi)`.
+struct VehiclePeriod {
+    v: f64,
+    tan_alpha: f64,
+    theta_rate: f64,
+    h: f64,
+    steps: usize,
+    /// The heading's RK4 increment per step, `h/6 (theta' + 2 theta' + 2 theta' + theta')`.
+    theta_increment: f64,
+}
+
+impl VehiclePeriod {
+    fn new(u: &[f64], duration_secs: f64, substeps: usize) -> Self {
+        let (v, tan_phi) = (u[0], u[1].tan());
+        let theta_rate = v * tan_phi;
+        let steps = substeps.max(1);
+        let h = duration_secs / steps as f64;
+        let theta_increment = h / 6.0 * (theta_rate + 2.0 * theta_rate + 2.0 * theta_rate + theta_rate);
+        VehiclePeriod { v, tan_alpha: tan_phi / 2.0, theta_rate, h, steps, theta_increment }
+    }
+
+    /// `(x', y')` at heading `theta`.
+    #[inline(always)]
+    fn planar(&self, theta: f64) -> [f64; 2] {
+        let (sin_theta, cos_theta) = theta.sin_cos();
+        let (v, tan_alpha) = (self.v, self.tan_alpha);
+        [v * (cos_theta - tan_alpha * sin_theta), v * (sin_theta + tan_alpha * cos_theta)]
+    }
+
+    /// The generic RK4 of [`Vehicle::rhs`] on `x = (x, y, theta)`, in place, with its operations
+    /// in the same order. Only the heading enters `(x', y')`, and a stage whose heading has the
+    /// same bits as the previous stage's reuses its `sin_cos`: stages 2 and 3 always (`theta'`
+    /// is the same in every stage, so both start at `theta + h/2 theta'`), the next step's stage
+    /// 1 when its heading rounds to stage 4's, and every stage when `theta'` is too small to
+    /// move the heading (`v = 0` or `phi = 0`: one `sin_cos` for the whole period).
+    #[inline(always)]
+    fn flow(&self, x: &mut [f64]) {
+        let (h, rate) = (self.h, self.theta_rate);
+        let mut last: Option<(u64, [f64; 2])> = None;
+        let mut planar = |theta: f64| match last {
+            Some((bits, k)) if bits == theta.to_bits() => k,
+            _ => {
+                let k = self.planar(theta);
+                last = Some((theta.to_bits(), k));
+                k
+            }
+        };
+        let [mut px, mut py, mut theta] = [x[0], x[1], x[2]];
+        for _ in 0..self.steps {
+            let k1 = planar(theta);
+            let k2 = planar(theta + 0.5 * h * rate);
+            let k4 = planar(theta + h * rate);
+            px += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k2[0] + k4[0]);
+            py += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k2[1] + k4[1]);
+            theta += self.theta_increment;
+        }
+        x.copy_from_slice(&[px, py, theta]);
     }
 }
 
@@ -377,6 +446,30 @@ impl Dynamics for DcDc {
             substeps,
         );
         x.copy_from_slice(&s);
+    }
+
+    /// [`DcDc::flow`] on [`LANES`] states at once ([`rk4_fixed_lanes`]): the same bits per lane.
+    fn flow_lanes(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
+        debug_assert_eq!(x.len(), 2 * LANES);
+        let (a, b) = self.affine(u);
+        let mut s = [[0.0; LANES]; 2];
+        for (lane, state) in x.chunks_exact(2).enumerate() {
+            (s[0][lane], s[1][lane]) = (state[0], state[1]);
+        }
+        rk4_fixed_lanes(
+            |x, dx| {
+                for lane in 0..LANES {
+                    dx[0][lane] = a[0][0] * x[0][lane] + a[0][1] * x[1][lane] + b[0];
+                    dx[1][lane] = a[1][0] * x[0][lane] + a[1][1] * x[1][lane] + b[1];
+                }
+            },
+            &mut s,
+            duration_secs,
+            substeps,
+        );
+        for (lane, state) in x.chunks_exact_mut(2).enumerate() {
+            (state[0], state[1]) = (s[0][lane], s[1][lane]);
+        }
     }
 
     /// The mode's system matrix with its off-diagonal entries replaced by their absolute values
@@ -551,14 +644,35 @@ mod tests {
         for (system, [lo, hi]) in systems {
             let n = system.state_dim();
             let mut rk4 = Rk4::new(n);
-            for _ in 0..200 {
+            for trial in 0..200 {
                 let x: Vec<f64> = (0..n).map(|_| rng.uniform(-3.0, 3.0)).collect();
-                let u: Vec<f64> = (0..system.input_dim()).map(|_| rng.uniform(lo, hi)).collect();
+                let mut u: Vec<f64> = (0..system.input_dim()).map(|_| rng.uniform(lo, hi)).collect();
+                // The first trials put the first or last input at 0 or near it (the vehicle's
+                // heading then stands still, and its flow reuses one sin_cos for the period).
+                match trial {
+                    0 => u.fill(0.0),
+                    1 => u[0] = 0.0,
+                    2 => u[system.input_dim() - 1] = 0.0,
+                    3 => u[system.input_dim() - 1] = 1e-17,
+                    4 => u[system.input_dim() - 1] = -0.0,
+                    _ => {}
+                }
                 let (mut fast, mut generic) = (x.clone(), x.clone());
                 system.flow(&mut fast, &u, 0.3, 10, &mut rk4);
                 Generic(system).flow(&mut generic, &u, 0.3, 10, &mut rk4);
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&fast), bits(&generic), "{} from {x:?} under {u:?}", system.name());
+                // LANES states at once, each the generic RK4's bits; 1 and 7 substeps too.
+                let lanes: Vec<f64> = (0..n * LANES).map(|_| rng.uniform(-3.0, 3.0)).collect();
+                for substeps in [1, 7, 10] {
+                    let mut together = lanes.clone();
+                    system.flow_lanes(&mut together, &u, 0.3, substeps, &mut rk4);
+                    let mut one_by_one = lanes.clone();
+                    for state in one_by_one.chunks_exact_mut(n) {
+                        Generic(system).flow(state, &u, 0.3, substeps, &mut rk4);
+                    }
+                    assert_eq!(bits(&together), bits(&one_by_one), "{} lanes under {u:?}", system.name());
+                }
             }
         }
     }

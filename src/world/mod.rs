@@ -77,6 +77,17 @@ impl Dynamics for System {
         self.dynamics().flow(x, u, duration_secs, substeps, rk4)
     }
 
+    fn flow_lanes(
+        &self,
+        x: &mut [f64],
+        u: &[f64],
+        duration_secs: f64,
+        substeps: usize,
+        rk4: &mut crate::math::Rk4,
+    ) {
+        self.dynamics().flow_lanes(x, u, duration_secs, substeps, rk4)
+    }
+
     fn invariant_coordinates(&self) -> Vec<usize> {
         self.dynamics().invariant_coordinates()
     }
