@@ -228,7 +228,7 @@ fn controller_moves_strictly_decrease_the_worst_case_value() {
     assert_eq!(controller.n_modes(), 12);
     for (mode, stage) in controller.stages.iter().enumerate() {
         for cell in world.partition.cell_ids() {
-            let Some(v) = stage.value[cell.index()] else { continue };
+            let Some(v) = stage.value.get(cell.index()) else { continue };
             if v == 0 {
                 assert!(stage.target[cell.index()]);
                 continue;
@@ -238,7 +238,7 @@ fn controller_moves_strictly_decrease_the_worst_case_value() {
                 .expect("winning cell has an input");
             assert_eq!(next, v, "the chosen input realises the value");
             for succ in abstraction.post(cell, input) {
-                let w = stage.value[succ.index()].expect("successor winning");
+                let w = stage.value.get(succ.index()).expect("successor winning");
                 assert!(w < v, "mode {mode}: {cell:?} (v = {v}) -> {succ:?} (v = {w})");
             }
         }

@@ -738,13 +738,13 @@ impl Abstraction {
         self.posts.is_admissible(self.pair(cell, input))
     }
 
-    /// Per pair `cell * n_inputs + input`, whether it is admissible: one linear pass over the
-    /// store (the safety game's start).
-    pub fn admissible_mask(&self) -> Vec<bool> {
+    /// Calls `f(admissible)` for every pair `cell * n_inputs + input` in that order: one linear
+    /// pass over the store that allocates nothing (the safety game's start).
+    pub fn for_each_admissibility(&self, mut f: impl FnMut(bool)) {
         match &self.posts {
-            Posts::Lists { ptr, .. } => ptr.windows(2).map(|w| w[1] > w[0]).collect(),
+            Posts::Lists { ptr, .. } => ptr.windows(2).for_each(|w| f(w[1] > w[0])),
             Posts::Boxes { extents, strides, .. } => {
-                extents.chunks_exact(strides.len()).map(|e| e[0] != 0).collect()
+                extents.chunks_exact(strides.len()).for_each(|e| f(e[0] != 0))
             }
         }
     }

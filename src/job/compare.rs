@@ -14,6 +14,7 @@ use crate::job::run::{Recording, run_named};
 use crate::job::synthesize::{Built, SymbolicModel};
 use crate::plant::PlantKind;
 use crate::space::quantize::Quantizer;
+use crate::synthesis::controller::Values;
 use crate::world::{Override, World};
 
 /// One variant: a world file with some keys overridden.
@@ -142,7 +143,7 @@ fn round6(x: f64) -> f64 {
 }
 
 /// The volume share of X covered by the cells winning in the first mode.
-fn winning_share(world: &World, built: &Built<'_>, value: &[Option<u32>]) -> f64 {
+fn winning_share(world: &World, built: &Built<'_>, value: &Values) -> f64 {
     let partition = &world.partition;
     let mut winning = vec![false; partition.n_cells()];
     for (node, v) in value.iter().enumerate() {

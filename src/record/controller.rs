@@ -8,7 +8,7 @@ use rerun::{Color, Points2D, RecordingStream};
 use super::draw::{boxes, hairline, log_raster, set_instant};
 use super::{Logged, RecordingInput};
 use crate::space::grid::Cell;
-use crate::synthesis::controller::{Controller, Stage};
+use crate::synthesis::controller::{Controller, Stage, Values};
 
 const WAYPOINT_COLOURS: [(u8, u8, u8); 6] =
     [(255, 99, 71), (65, 105, 225), (255, 215, 0), (186, 85, 211), (0, 206, 209), (255, 140, 0)];
@@ -41,16 +41,12 @@ pub(super) fn log(rec: &RecordingStream, input: &RecordingInput<'_>) -> Logged {
         .controller
         .stages
         .iter()
-        .map(|s| input.cell_values(&mask_values(&s.target)).iter().map(Option::is_some).collect())
+        // A mask as values (members 0), so that it projects onto cells like a value does.
+        .map(|s| input.cell_values(&Values::zero_on(&s.target)).iter().map(Option::is_some).collect())
         .collect();
     log_waypoints(rec, input.controller, &targets, &cells, thin)?;
     log_no_controller(rec, &values, &cells, thin)?;
     log_mode_domains(rec, input, &values)
-}
-
-/// A mask as values (members 0), so that it projects onto cells like a value does.
-fn mask_values(mask: &[bool]) -> Vec<Option<u32>> {
-    mask.iter().map(|m| m.then_some(0)).collect()
 }
 
 /// Waypoint targets (per stage, per cell), one colour per distinct waypoint (a safety

@@ -43,7 +43,7 @@ use crate::error::{Error, Result};
 use crate::math::BoxN;
 use crate::output::temporary_path;
 use crate::sim::Trace;
-use crate::synthesis::controller::Controller;
+use crate::synthesis::controller::{Controller, Values};
 
 /// Above this many cells the partition and the controller's domains are not drawn box by box.
 pub const MAX_CELLS_DRAWN: usize = 100_000;
@@ -155,13 +155,13 @@ impl RecordingInput<'_> {
     /// A stage's steps-to-go per cell: the node's value for the delay-free model; for a
     /// time-delay model the least over the states whose newest knot lies in the cell (the cell is
     /// winning for some history).
-    fn cell_values(&self, value: &[Option<u32>]) -> Vec<Option<u32>> {
+    fn cell_values(&self, value: &Values) -> Vec<Option<u32>> {
         let Some(model) = self.time_delay else { return value.to_vec() };
         let mut per_cell = vec![None; self.over.partition().n_cells()];
         for (s, v) in value.iter().enumerate() {
             let cell = model.newest(StateId(s as u32)).index();
             if let Some(v) = v {
-                per_cell[cell] = Some(per_cell[cell].map_or(*v, |w: u32| w.min(*v)));
+                per_cell[cell] = Some(per_cell[cell].map_or(v, |w: u32| w.min(v)));
             }
         }
         per_cell

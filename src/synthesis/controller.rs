@@ -41,13 +41,63 @@ pub struct Stage {
     pub target: CellMask,
     /// Worst-case (sound) or shortest existential (plan) steps to the target; `None` outside the
     /// stage's domain. For safety: `Some(0)` on the winning set.
-    pub value: Vec<Option<u32>>,
+    pub value: Values,
 }
 
 impl Stage {
     /// The cells with a value.
     pub fn domain_size(&self) -> usize {
         self.value.iter().filter(|v| v.is_some()).count()
+    }
+}
+
+/// The steps-to-go of every cell, `None` where a stage has no controller, in 4 bytes per cell
+/// (`u32::MAX` stands for `None`; a value never exceeds the number of cells): half of a
+/// `Vec<Option<u32>>`, which a safety controller of DC-DC's 639,200 cells fills within the
+/// synthesis time.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Values(Vec<u32>);
+
+impl Values {
+    const NONE: u32 = u32::MAX;
+
+    /// `Some(0)` on the cells of the mask, `None` elsewhere (a safety controller's values).
+    pub fn zero_on(mask: &[bool]) -> Self {
+        Values(mask.iter().map(|m| if *m { 0 } else { Values::NONE }).collect())
+    }
+
+    /// The value of a cell.
+    #[inline]
+    pub fn get(&self, cell: usize) -> Option<u32> {
+        let v = self.0[cell];
+        (v != Values::NONE).then_some(v)
+    }
+
+    /// The number of cells.
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Whether there are no cells.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The values, cell by cell.
+    pub fn iter(&self) -> impl Iterator<Item = Option<u32>> + '_ {
+        (0..self.0.len()).map(|c| self.get(c))
+    }
+
+    /// The values as options, cell by cell.
+    pub fn to_vec(&self) -> Vec<Option<u32>> {
+        self.iter().collect()
+    }
+}
+
+impl From<Vec<Option<u32>>> for Values {
+    fn from(values: Vec<Option<u32>>) -> Self {
+        debug_assert!(!values.contains(&Some(Values::NONE)), "a value of u32::MAX steps");
+        Values(values.into_iter().map(|v| v.unwrap_or(Values::NONE)).collect())
     }
 }
 
@@ -74,7 +124,7 @@ pub struct Controller {
 /// waypoint, and cells on the waypoint with an input whose successors all (sound) or some (plan)
 /// lie in its domain, because the next visit takes at least one step.
 fn restart_set(abstraction: &Abstraction, first: &Stage, kind: SynthesisKind) -> CellMask {
-    let domain: CellMask = first.value.iter().map(Option::is_some).collect();
+    let domain: CellMask = first.value.iter().map(|v| v.is_some()).collect();
     (0..abstraction.n_cells())
         .map(|c| {
             let cell = CellId(c as u32);
@@ -130,7 +180,7 @@ impl Controller {
             let stage = Stage {
                 label: "safe".into(),
                 target: vec![false; n_cells],
-                value: winning.iter().map(|w| w.then_some(0)).collect(),
+                value: Values::zero_on(&winning),
             };
             return Ok(Controller {
                 kind: SynthesisKind::Sound,
@@ -162,7 +212,7 @@ impl Controller {
                 let effective: CellMask = target.iter().zip(&after).map(|(t, a)| *t && *a).collect();
                 let value = solve(&effective)?;
                 after = value.iter().map(Option::is_some).collect();
-                stages.push(Stage { label: label.clone(), target: effective, value });
+                stages.push(Stage { label: label.clone(), target: effective, value: value.into() });
             }
             stages.reverse();
             if !spec.repeat {
@@ -194,7 +244,7 @@ impl Controller {
 
     /// The steps-to-go of a cell in a mode.
     pub fn value(&self, mode: usize, cell: CellId) -> Option<u32> {
-        self.stages.get(mode).and_then(|s| s.value[cell.index()])
+        self.stages.get(mode).and_then(|s| s.value.get(cell.index()))
     }
 
     /// Whether the cell completes the mode's waypoint.
@@ -214,13 +264,13 @@ impl Controller {
         let Some(stage) = self.stages.get(mode) else {
             return Vec::new();
         };
-        let Some(here) = stage.value[cell.index()] else {
+        let Some(here) = stage.value.get(cell.index()) else {
             return Vec::new();
         };
         if self.safety {
             // The winning set read off the values (building a mask here made an export of every
             // cell quadratic: hours on the DC-DC's 639,200 cells).
-            let winning = |s: CellId| stage.value[s.index()].is_some();
+            let winning = |s: CellId| stage.value.get(s.index()).is_some();
             return safe_inputs_where(abstraction, cell, winning).map(|u| (u, 0)).collect();
         }
         // On the waypoint itself (value 0: only right after a repeating sequence wrapped round)
@@ -229,8 +279,8 @@ impl Controller {
             .admissible_inputs(cell)
             .filter_map(|u| {
                 let v = match self.kind {
-                    SynthesisKind::Sound => worst_case(abstraction, &stage.value, cell, u)?,
-                    SynthesisKind::Plan => best_case(abstraction, &stage.value, cell, u)?,
+                    SynthesisKind::Sound => worst_case(abstraction, |c| stage.value.get(c), cell, u)?,
+                    SynthesisKind::Plan => best_case(abstraction, |c| stage.value.get(c), cell, u)?,
                 };
                 (v < here || here == 0).then_some((u, v + 1))
             })
@@ -256,9 +306,11 @@ impl Controller {
             SynthesisKind::Sound => (0, 0),
             SynthesisKind::Plan => {
                 let value = &self.stages[mode].value;
-                let nominal =
-                    abstraction.nominal_successor(cell, u).and_then(|s| value[s.index()]).unwrap_or(u32::MAX);
-                (nominal, worst_case(abstraction, value, cell, u).unwrap_or(u32::MAX))
+                let nominal = abstraction
+                    .nominal_successor(cell, u)
+                    .and_then(|s| value.get(s.index()))
+                    .unwrap_or(u32::MAX);
+                (nominal, worst_case(abstraction, |c| value.get(c), cell, u).unwrap_or(u32::MAX))
             }
         };
         self.allowed_inputs(abstraction, mode, cell).into_iter().min_by(|a, b| {
@@ -327,7 +379,7 @@ impl Controller {
             )?;
             let mut first = true;
             for cell in (0..abstraction.n_cells() as u32).map(CellId) {
-                let Some(value) = stage.value[cell.index()] else { continue };
+                let Some(value) = stage.value.get(cell.index()) else { continue };
                 write!(
                     out,
                     "{}{{\"cell\":{},\"steps_to_go\":{value},\"target\":{},\"inputs\":[",
@@ -445,10 +497,16 @@ fn import_stage(mode: ExportMode, n_nodes: usize) -> Result<Stage> {
                 format!("is corrupted: node {} is not one of the model's {n_nodes}", cell.cell),
             )
         })?;
+        if cell.steps_to_go == u32::MAX {
+            return Err(Error::invalid(
+                "controller",
+                format!("is corrupted: node {} has steps_to_go {} (u32::MAX)", cell.cell, cell.steps_to_go),
+            ));
+        }
         value[id] = Some(cell.steps_to_go);
         target[id] = cell.target;
     }
-    Ok(Stage { label: mode.waypoint, target, value })
+    Ok(Stage { label: mode.waypoint, target, value: value.into() })
 }
 
 #[cfg(test)]
@@ -478,8 +536,8 @@ mod tests {
         // T0 = {1}, then T1 = {0}: stage 0 may only end in cells winning for stage 1.
         let c = Controller::synthesize(&g, &spec(&[&[1], &[0]], false), SynthesisKind::Sound)
             .expect("not interrupted");
-        assert_eq!(c.stages[1].value, vec![Some(0), Some(1), Some(2), None, Some(2), None]);
-        assert_eq!(c.stages[0].value, vec![None, Some(0), None, None, Some(1), None]);
+        assert_eq!(c.stages[1].value.to_vec(), vec![Some(0), Some(1), Some(2), None, Some(2), None]);
+        assert_eq!(c.stages[0].value.to_vec(), vec![None, Some(0), None, None, Some(1), None]);
         assert_eq!(c.choose(&g, &inputs(), 0, CellId(4)), Some((InputId(1), 1)));
         // T0 = {3} is not winning for stage 1 (a trap), so nothing wins stage 0.
         let c = Controller::synthesize(&g, &spec(&[&[3], &[0]], false), SynthesisKind::Sound)
@@ -488,7 +546,7 @@ mod tests {
         // The plan accepts cell 3 (its input 1 may reach 0).
         let p = Controller::synthesize(&g, &spec(&[&[3], &[0]], false), SynthesisKind::Plan)
             .expect("not interrupted");
-        assert_eq!(p.stages[0].value[3], Some(0));
+        assert_eq!(p.stages[0].value.get(3), Some(0));
         assert!(!p.stats().guaranteed);
     }
 

@@ -16,13 +16,88 @@ const STAGE: &str = "synthesis";
 
 /// The maximal fixed point of `G(Y) = Z ∩ pre(Y)` (SCOTS manual, Algorithm 1): the cells from which
 /// some admissible input keeps every successor in the set forever. `safe` is Z.
+///
+/// Each cell keeps its candidate inputs (admissible, not yet leading outside); a cell whose last
+/// candidate goes is losing and waits on a stack, and each of its pre-list pairs loses its input.
+/// The fixed point does not depend on the order in which losing cells are processed. Up to 64
+/// inputs the candidates are the bits of one integer per cell, the narrowest that holds them
+/// (DC-DC's 2 inputs: one byte per cell); above, a flag per pair and a count per cell.
 pub fn safety(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
-    let n_cells = abstraction.n_cells();
-    let n_inputs = abstraction.n_inputs();
-    // alive[pair]: the pair is still a candidate; live[cell]: how many candidate pairs it has.
-    // The cells that lose their last candidate wait on a stack: the fixed point does not depend
-    // on the order in which they are processed.
-    let mut alive = abstraction.admissible_mask();
+    match abstraction.n_inputs() {
+        0..=8 => safety_by_bits::<u8>(abstraction, safe),
+        9..=16 => safety_by_bits::<u16>(abstraction, safe),
+        17..=32 => safety_by_bits::<u32>(abstraction, safe),
+        33..=64 => safety_by_bits::<u64>(abstraction, safe),
+        _ => safety_by_counts(abstraction, safe),
+    }
+}
+
+/// The inputs of one cell as the bits of an unsigned integer, input `k` at bit `k`.
+trait InputBits: Copy + Eq + Default {
+    fn with(self, input: usize) -> Self;
+    fn without(self, input: usize) -> Self;
+    fn has(self, input: usize) -> bool;
+}
+
+macro_rules! input_bits {
+    ($($t:ty),*) => {$(
+        impl InputBits for $t {
+            #[inline(always)]
+            fn with(self, input: usize) -> Self {
+                self | (1 << input)
+            }
+            #[inline(always)]
+            fn without(self, input: usize) -> Self {
+                self & !(1 << input)
+            }
+            #[inline(always)]
+            fn has(self, input: usize) -> bool {
+                self & (1 << input) != 0
+            }
+        }
+    )*};
+}
+input_bits!(u8, u16, u32, u64);
+
+/// [`safety`] with the candidate inputs of a cell as bits of `B` (at most its width of inputs).
+fn safety_by_bits<B: InputBits>(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
+    let (n_cells, n_inputs) = (abstraction.n_cells(), abstraction.n_inputs());
+    let none = B::default();
+    let mut candidates = vec![none; n_cells];
+    for (cell, bits) in candidates.iter_mut().enumerate().filter(|(cell, _)| safe[*cell]) {
+        for input in 0..n_inputs {
+            if abstraction.is_admissible(CellId(cell as u32), InputId(input as u32)) {
+                *bits = bits.with(input);
+            }
+        }
+    }
+    let mut losing: Vec<CellId> =
+        (0..n_cells as u32).filter(|c| candidates[*c as usize] == none).map(CellId).collect();
+    let mut popped = 0usize;
+    while let Some(bad) = losing.pop() {
+        popped += 1;
+        if popped.is_multiple_of(1024) {
+            crate::interrupt::check(STAGE)?;
+        }
+        for (cell, input) in abstraction.pre(bad) {
+            let bits = &mut candidates[cell.index()];
+            if bits.has(input.index()) {
+                *bits = bits.without(input.index());
+                if *bits == none {
+                    losing.push(cell);
+                }
+            }
+        }
+    }
+    crate::interrupt::check(STAGE)?;
+    Ok(candidates.iter().map(|bits| *bits != none).collect())
+}
+
+/// [`safety`] for any number of inputs: a candidate flag per pair and a candidate count per cell.
+fn safety_by_counts(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
+    let (n_cells, n_inputs) = (abstraction.n_cells(), abstraction.n_inputs());
+    let mut alive = Vec::with_capacity(n_cells * n_inputs);
+    abstraction.for_each_admissibility(|admissible| alive.push(admissible));
     let mut live = vec![0u32; n_cells];
     let mut winning = vec![false; n_cells];
     let mut losing = Vec::new();
@@ -102,8 +177,9 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Resu
             remaining.push(abstraction.n_post(CellId(c), InputId(u)) as u32);
         }
     }
-    let mut worst = vec![0u32; n_cells * n_inputs];
-    // FIFO order pops values in non-decreasing order, so the first pair to fire sets the minimum.
+    // FIFO order pops values in non-decreasing order, so the first pair to fire sets the minimum,
+    // and the successor whose pop fires a pair has the largest value among its successors: the
+    // pair's worst case is `v`, with no per-pair maximum to keep.
     while let Some(succ) = queue.pop_front() {
         crate::interrupt::check(STAGE)?;
         let v = value[succ.index()].unwrap_or(0);
@@ -114,9 +190,8 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Resu
             }
             let pair = c * n_inputs + input.index();
             remaining[pair] -= 1;
-            worst[pair] = worst[pair].max(v);
             if remaining[pair] == 0 {
-                value[c] = Some(worst[pair] + 1);
+                value[c] = Some(v + 1);
                 queue.push_back(cell);
             }
         }
@@ -144,9 +219,10 @@ pub fn plan_distance(abstraction: &Abstraction, target: &[bool], avoid: &[bool])
 }
 
 /// The worst-case value of a pair: the largest successor value, or `None` if a successor has none.
+/// `value(cell)` is a cell's value.
 pub fn worst_case(
     abstraction: &Abstraction,
-    value: &[Option<u32>],
+    value: impl Fn(usize) -> Option<u32>,
     cell: CellId,
     input: InputId,
 ) -> Option<u32> {
@@ -154,17 +230,17 @@ pub fn worst_case(
     if post.is_empty() {
         return None;
     }
-    post.iter().try_fold(0u32, |m, s| value[s.index()].map(|v| m.max(v)))
+    post.iter().try_fold(0u32, |m, s| value(s.index()).map(|v| m.max(v)))
 }
 
 /// The best-case value of a pair: the smallest successor value, if any successor has one.
 pub fn best_case(
     abstraction: &Abstraction,
-    value: &[Option<u32>],
+    value: impl Fn(usize) -> Option<u32>,
     cell: CellId,
     input: InputId,
 ) -> Option<u32> {
-    abstraction.post(cell, input).iter().filter_map(|s| value[s.index()]).min()
+    abstraction.post(cell, input).iter().filter_map(|s| value(s.index())).min()
 }
 
 /// Hand-built games shared by the tests of the solvers and the controller.
@@ -233,13 +309,45 @@ mod tests {
         assert_eq!(safe_inputs(&g, &w, CellId(2)), vec![InputId(1)]);
     }
 
+    /// Both representations of the candidates give the same fixed point, on random games with
+    /// 1 to 70 inputs (so every width of bits and the counts).
+    #[test]
+    fn safety_by_bits_equals_safety_by_counts() {
+        let mut rng = crate::math::SplitMix64::new(5);
+        for n_inputs in (1..=70).step_by(3).chain([8, 9, 16, 17, 32, 33, 64, 65]) {
+            let n_cells = 40;
+            let mut transitions = Vec::new();
+            for c in 0..n_cells as u32 {
+                for u in 0..n_inputs as u32 {
+                    if !rng.next_u64().is_multiple_of(4) {
+                        let succs =
+                            (0..1 + rng.next_u64() % 3).map(|_| (rng.next_u64() % n_cells as u64) as u32);
+                        transitions.push((c, u, succs.collect()));
+                    }
+                }
+            }
+            let g = Abstraction::from_transitions(n_cells, n_inputs, &transitions).expect("valid");
+            let safe: Vec<bool> = (0..n_cells).map(|_| !rng.next_u64().is_multiple_of(8)).collect();
+            let counts = safety_by_counts(&g, &safe).expect("not interrupted");
+            let bits = safety(&g, &safe).expect("not interrupted");
+            assert_eq!(bits, counts, "{n_inputs} inputs");
+            // The fixed point: every winning cell keeps an input whose successors all win.
+            for c in (0..n_cells as u32).map(CellId).filter(|c| bits[c.index()]) {
+                assert!(
+                    safe[c.index()] && !safe_inputs(&g, &bits, c).is_empty(),
+                    "{n_inputs} inputs, cell {c:?}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn worst_and_best_case() {
         let g = game();
         let v = reach(&g, &mask(6, &[0]), &mask(6, &[])).expect("not interrupted");
-        assert_eq!(worst_case(&g, &v, CellId(2), InputId(0)), Some(1));
-        assert_eq!(worst_case(&g, &v, CellId(4), InputId(0)), None);
-        assert_eq!(best_case(&g, &v, CellId(4), InputId(0)), Some(2));
-        assert_eq!(worst_case(&g, &v, CellId(5), InputId(0)), None);
+        assert_eq!(worst_case(&g, |c| v[c], CellId(2), InputId(0)), Some(1));
+        assert_eq!(worst_case(&g, |c| v[c], CellId(4), InputId(0)), None);
+        assert_eq!(best_case(&g, |c| v[c], CellId(4), InputId(0)), Some(2));
+        assert_eq!(worst_case(&g, |c| v[c], CellId(5), InputId(0)), None);
     }
 }
