@@ -51,41 +51,51 @@ impl Stage {
     }
 }
 
-/// The steps-to-go of every cell, `None` where a stage has no controller, in 4 bytes per cell
-/// (`u32::MAX` stands for `None`; a value never exceeds the number of cells): half of a
-/// `Vec<Option<u32>>`, which a safety controller of DC-DC's 639,200 cells fills within the
-/// synthesis time.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Values(Vec<u32>);
+/// The steps-to-go of every cell, `None` where a stage has no controller: a `u32` per cell
+/// (`u32::MAX` stands for `None`; a value never exceeds the number of cells), or for a safety
+/// controller its winning set itself (value 0 on it). Half or an eighth of a `Vec<Option<u32>>`,
+/// which for DC-DC's 639,200 cells took as long to fill as the safety game to solve.
+#[derive(Debug, Clone)]
+pub enum Values {
+    /// A value per cell, `u32::MAX` for none.
+    Steps(Vec<u32>),
+    /// Value 0 on the members, none elsewhere.
+    Winning(CellMask),
+}
 
 impl Values {
     const NONE: u32 = u32::MAX;
 
     /// `Some(0)` on the cells of the mask, `None` elsewhere (a safety controller's values).
-    pub fn zero_on(mask: &[bool]) -> Self {
-        Values(mask.iter().map(|m| if *m { 0 } else { Values::NONE }).collect())
+    pub fn zero_on(mask: CellMask) -> Self {
+        Values::Winning(mask)
     }
 
     /// The value of a cell.
     #[inline]
     pub fn get(&self, cell: usize) -> Option<u32> {
-        let v = self.0[cell];
-        (v != Values::NONE).then_some(v)
+        match self {
+            Values::Steps(steps) => Some(steps[cell]).filter(|v| *v != Values::NONE),
+            Values::Winning(mask) => mask[cell].then_some(0),
+        }
     }
 
     /// The number of cells.
     pub fn len(&self) -> usize {
-        self.0.len()
+        match self {
+            Values::Steps(steps) => steps.len(),
+            Values::Winning(mask) => mask.len(),
+        }
     }
 
     /// Whether there are no cells.
     pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
+        self.len() == 0
     }
 
     /// The values, cell by cell.
     pub fn iter(&self) -> impl Iterator<Item = Option<u32>> + '_ {
-        (0..self.0.len()).map(|c| self.get(c))
+        (0..self.len()).map(|c| self.get(c))
     }
 
     /// The values as options, cell by cell.
@@ -94,10 +104,17 @@ impl Values {
     }
 }
 
+/// Equal when every cell has the same value, whatever the representation.
+impl PartialEq for Values {
+    fn eq(&self, other: &Values) -> bool {
+        self.len() == other.len() && self.iter().eq(other.iter())
+    }
+}
+
 impl From<Vec<Option<u32>>> for Values {
     fn from(values: Vec<Option<u32>>) -> Self {
         debug_assert!(!values.contains(&Some(Values::NONE)), "a value of u32::MAX steps");
-        Values(values.into_iter().map(|v| v.unwrap_or(Values::NONE)).collect())
+        Values::Steps(values.into_iter().map(|v| v.unwrap_or(Values::NONE)).collect())
     }
 }
 
@@ -177,11 +194,8 @@ impl Controller {
         if spec.safety {
             let safe: CellMask = spec.avoid.iter().map(|a| !a).collect();
             let winning = safety(abstraction, &safe)?;
-            let stage = Stage {
-                label: "safe".into(),
-                target: vec![false; n_cells],
-                value: Values::zero_on(&winning),
-            };
+            let stage =
+                Stage { label: "safe".into(), target: vec![false; n_cells], value: Values::zero_on(winning) };
             return Ok(Controller {
                 kind: SynthesisKind::Sound,
                 safety: true,
@@ -512,6 +526,19 @@ fn import_stage(mode: ExportMode, n_nodes: usize) -> Result<Stage> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Both representations read alike, and compare equal when every cell's value is the same.
+    #[test]
+    fn values_read_alike_in_both_representations() {
+        let winning = Values::zero_on(vec![true, false, true]);
+        let steps = Values::from(vec![Some(0), None, Some(0)]);
+        assert_eq!((winning.get(0), winning.get(1), winning.get(2)), (Some(0), None, Some(0)));
+        assert_eq!(winning, steps);
+        assert_eq!(steps.to_vec(), vec![Some(0), None, Some(0)]);
+        assert_ne!(winning, Values::from(vec![Some(0), None, Some(1)]));
+        assert_ne!(winning, Values::from(vec![Some(0), None]));
+        assert_eq!(Values::from(vec![Some(u32::MAX - 1)]).get(0), Some(u32::MAX - 1));
+    }
     use crate::space::quantize::{CellSet, Quantizer};
     use crate::synthesis::games::fixtures::game;
 
