@@ -739,7 +739,8 @@ impl Abstraction {
     }
 
     /// Calls `f(admissible)` for every pair `cell * n_inputs + input` in that order: one linear
-    /// pass over the store that allocates nothing (the safety game's start).
+    /// pass over the store that allocates nothing (the start of the safety game above 64
+    /// inputs).
     pub fn for_each_admissibility(&self, mut f: impl FnMut(bool)) {
         match &self.posts {
             Posts::Lists { ptr, .. } => ptr.windows(2).for_each(|w| f(w[1] > w[0])),
