@@ -632,6 +632,17 @@ mod tests {
         assert_ne!(edited, text);
         let message = import(&edited).expect_err("edited");
         assert!(message.contains("does not match its checksum"), "{message}");
+        // A value that would read as "no value" is refused even with a valid checksum.
+        let reseal = |text: &str| {
+            let body = format!("{}}}", &text[..text.rfind(",\n  \"checksum\"").expect("sealed")]);
+            let mut out = Vec::new();
+            crate::output::seal(&mut out, |w| w.write_all(body.as_bytes())).expect("seal");
+            String::from_utf8(out).expect("utf-8")
+        };
+        assert_eq!(reseal(&text).trim_end(), text.trim_end(), "resealing an export gives it back");
+        let huge = reseal(&text.replacen("\"steps_to_go\":1", "\"steps_to_go\":4294967295", 1));
+        let message = import(&huge).expect_err("u32::MAX steps");
+        assert!(message.contains("has steps_to_go 4294967295"), "{message}");
     }
 
     #[test]
