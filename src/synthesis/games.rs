@@ -71,25 +71,13 @@ fn safety_by_bits<B: InputBits>(abstraction: &Abstraction, safe: &[bool]) -> Res
             }
         }
     }
-    let mut losing: Vec<CellId> =
-        (0..n_cells as u32).filter(|c| candidates[*c as usize] == none).map(CellId).collect();
-    let mut popped = 0usize;
-    while let Some(bad) = losing.pop() {
-        popped += 1;
-        if popped.is_multiple_of(1024) {
-            crate::interrupt::check(STAGE)?;
-        }
-        for (cell, input) in abstraction.pre(bad) {
-            let bits = &mut candidates[cell.index()];
-            if bits.has(input.index()) {
-                *bits = bits.without(input.index());
-                if *bits == none {
-                    losing.push(cell);
-                }
-            }
-        }
-    }
-    crate::interrupt::check(STAGE)?;
+    let losing = (0..n_cells as u32).filter(|c| candidates[*c as usize] == none).map(CellId).collect();
+    propagate_losing(abstraction, losing, |cell, input| {
+        let bits = &mut candidates[cell.index()];
+        let had = bits.has(input.index());
+        *bits = bits.without(input.index());
+        had && *bits == none
+    })?;
     Ok(candidates.iter().map(|bits| *bits != none).collect())
 }
 
@@ -113,6 +101,29 @@ fn safety_by_counts(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask
             losing.push(CellId(c as u32));
         }
     }
+    propagate_losing(abstraction, losing, |cell, input| {
+        let pair = cell.index() * n_inputs + input.index();
+        if !alive[pair] {
+            return false;
+        }
+        alive[pair] = false;
+        live[cell.index()] -= 1;
+        let lost = live[cell.index()] == 0 && winning[cell.index()];
+        winning[cell.index()] &= !lost;
+        lost
+    })?;
+    Ok(winning)
+}
+
+/// The worklist of the safety game: pops losing cells until none is left and calls
+/// `lose(cell, input)` for each pair of their pre lists (that input of that cell now leads to a
+/// losing cell), pushing the cell when `lose` says it has just lost its last candidate. Polls the
+/// stop request every 1024 cells.
+fn propagate_losing(
+    abstraction: &Abstraction,
+    mut losing: Vec<CellId>,
+    mut lose: impl FnMut(CellId, InputId) -> bool,
+) -> Result<()> {
     let mut popped = 0usize;
     while let Some(bad) = losing.pop() {
         popped += 1;
@@ -120,19 +131,12 @@ fn safety_by_counts(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask
             crate::interrupt::check(STAGE)?;
         }
         for (cell, input) in abstraction.pre(bad) {
-            let pair = cell.index() * n_inputs + input.index();
-            if alive[pair] {
-                alive[pair] = false;
-                live[cell.index()] -= 1;
-                if live[cell.index()] == 0 && winning[cell.index()] {
-                    winning[cell.index()] = false;
-                    losing.push(cell);
-                }
+            if lose(cell, input) {
+                losing.push(cell);
             }
         }
     }
-    crate::interrupt::check(STAGE)?;
-    Ok(winning)
+    crate::interrupt::check(STAGE)
 }
 
 /// The inputs at `cell` whose successors all lie in `winning` (the maximally permissive safety
