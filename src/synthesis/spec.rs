@@ -9,9 +9,18 @@ use crate::space::grid::Partition;
 /// A set of cells as a membership vector indexed by cell id.
 pub type CellMask = Vec<bool>;
 
-/// The cells whose closed box lies inside the closed region (inward rounding).
+/// The cells whose closed box lies inside the closed region (inward rounding). One cell is
+/// reused for all: a fresh cell and box for each of DC-DC's 639,200 cells cost about 0.1 s.
 pub fn cells_inside(partition: &Partition, region: &BoxN) -> CellMask {
-    partition.cell_ids().map(|id| region.contains_box(&partition.cell(id).bounds())).collect()
+    let Some(first) = partition.cell_ids().next() else { return Vec::new() };
+    let mut cell = partition.cell(first);
+    partition
+        .cell_ids()
+        .map(|id| {
+            partition.cell_into(id, &mut cell);
+            (0..cell.lo.len()).all(|i| region.lo[i] <= cell.lo[i] && cell.hi[i] <= region.hi[i])
+        })
+        .collect()
 }
 
 /// The cells whose closed box meets the closed region (outward rounding).
