@@ -342,7 +342,7 @@ impl Quantizer {
             let last = boundaries.len() - 1;
             boundaries[last] = hi;
         }
-        Ok(Axis { boundaries, levels: selected.iter().map(|c| c.0).collect(), tie: self.tie() })
+        Ok(Axis::new(boundaries, selected.iter().map(|c| c.0).collect(), self.tie()))
     }
 }
 
@@ -386,7 +386,7 @@ impl Quantizer {
         let mut boundaries = Vec::with_capacity(levels.len() + 1);
         boundaries.push(tidy((k_first as f64 - 0.5) * eta));
         boundaries.extend((k_first..=k_last).map(|k| tidy((k as f64 + 0.5) * eta)));
-        Ok(Axis { boundaries, levels, tie: Tie::Upper })
+        Ok(Axis::new(boundaries, levels, Tie::Upper))
     }
 }
 
@@ -411,9 +411,18 @@ pub struct Axis {
     boundaries: Vec<f64>,
     levels: Vec<f64>,
     tie: Tie,
+    /// Cells per unit length were the cells equally wide, `n / (b_n - b_0)`: the slope of
+    /// [`Axis::guess`], kept so that a guess costs a multiplication rather than a division.
+    cells_per_unit: f64,
 }
 
 impl Axis {
+    fn new(boundaries: Vec<f64>, levels: Vec<f64>, tie: Tie) -> Axis {
+        let width = boundaries[boundaries.len() - 1] - boundaries[0];
+        let cells_per_unit = levels.len() as f64 / width;
+        Axis { boundaries, levels, tie, cells_per_unit }
+    }
+
     /// Number of cells.
     pub fn n_cells(&self) -> usize {
         self.levels.len()
@@ -460,9 +469,8 @@ impl Axis {
     /// to rounding, a first guess on others. At most the number of cells, so that a query far
     /// outside the axis (an obstacle to 1e308, say) cannot overflow the index arithmetic.
     fn guess(&self, z: f64) -> usize {
-        let (a, b) = self.range();
         let cells = self.levels.len() as f64;
-        ((z - a) / (b - a) * cells).clamp(0.0, cells) as usize
+        ((z - self.boundaries[0]) * self.cells_per_unit).clamp(0.0, cells) as usize
     }
 
     /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
