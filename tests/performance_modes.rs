@@ -62,6 +62,31 @@ fn invariant_coordinates_give_the_relation_of_a_per_cell_build() {
     }
 }
 
+/// On a 3-D box store (several rows of boxes per pair, one or several slabs of successors), the
+/// pre lists hold exactly the transitions of the posts, ascending by pair.
+#[test]
+fn pre_lists_of_a_box_store_invert_its_posts() {
+    let world = vehicle("");
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        let a = pool.install(|| build(&world));
+        let mut from_post = Vec::new();
+        for cell in world.partition.cell_ids() {
+            for input in world.inputs.input_ids() {
+                from_post.extend(a.post(cell, input).iter().map(|s| (s.0, cell.0, input.0)));
+            }
+        }
+        from_post.sort_unstable();
+        let from_pre: Vec<(u32, u32, u32)> = world
+            .partition
+            .cell_ids()
+            .flat_map(|s| a.pre(s).map(move |(cell, input)| (s.0, cell.0, input.0)))
+            .collect();
+        assert_eq!(from_pre.len(), a.n_transitions(), "{threads} threads");
+        assert!(from_post == from_pre, "{threads} threads: pre lists differ from the posts");
+    }
+}
+
 #[test]
 fn skipping_the_avoided_cells_keeps_the_controller() {
     let full_world = vehicle("");

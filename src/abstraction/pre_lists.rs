@@ -27,11 +27,23 @@ fn varint_len(v: u32) -> usize {
     }
 }
 
-fn write_varint(out: &mut [u8], mut v: u32) -> usize {
+/// Writes `v` as a LEB128 varint at the front of `out` and returns its length: one and two
+/// bytes (most deltas) inline, longer ones out of line.
+#[inline(always)]
+fn write_varint(out: &mut [u8], v: u32) -> usize {
     if v < 0x80 {
         out[0] = v as u8;
-        return 1;
+        1
+    } else if v < 0x4000 {
+        out[..2].copy_from_slice(&[(v as u8) | 0x80, (v >> 7) as u8]);
+        2
+    } else {
+        write_long_varint(out, v)
     }
+}
+
+#[inline(never)]
+fn write_long_varint(out: &mut [u8], mut v: u32) -> usize {
     let mut i = 0;
     while v >= 0x80 {
         out[i] = (v as u8) | 0x80;
@@ -42,11 +54,55 @@ fn write_varint(out: &mut [u8], mut v: u32) -> usize {
     i + 1
 }
 
-/// Calls `f(pair, successor)` for every transition whose successor lies in the range, pairs
-/// ascending. Implemented by the store for its post lists.
+/// Receives the transitions of a [`Transitions::visit`], one `(pair, successor)` at a time. Its
+/// implementations mark `push` `#[inline(always)]`, so that the visiting loops take their body in
+/// place of a call per transition.
+pub trait PairSink {
+    /// One transition: `pair` leads to `successor`.
+    fn push(&mut self, pair: u32, successor: usize);
+}
+
+/// Visits every transition whose successor lies in a range, pairs ascending. Implemented by the
+/// store for its posts.
 pub trait Transitions: Sync {
-    /// Visits the transitions into `successors`.
-    fn visit(&self, successors: Range<usize>, f: impl FnMut(u32, usize));
+    /// Pushes the transitions into `successors` to `sink`.
+    fn visit(&self, successors: Range<usize>, sink: &mut impl PairSink);
+}
+
+/// The first pass: the byte length of each list of a slab. The first pair of a list is its delta
+/// from 0, so the encoding needs no first-pair test.
+struct Sizer {
+    first: usize,
+    /// Per cell of the slab: bytes so far and the last pair. A list has at most one entry per
+    /// pair, at most [`MAX_PAIRS`](crate::abstraction::store::MAX_PAIRS) = 2^28 of them, of at
+    /// most 5 bytes each: its length fits a `u32`.
+    lists: Vec<(u32, u32)>,
+}
+
+impl PairSink for Sizer {
+    #[inline(always)]
+    fn push(&mut self, pair: u32, successor: usize) {
+        let (size, last) = &mut self.lists[successor - self.first];
+        *size += varint_len(pair - *last) as u32;
+        *last = pair;
+    }
+}
+
+/// The second pass: writes each list of a slab into the slab's bytes.
+struct Writer<'a> {
+    first: usize,
+    bytes: &'a mut [u8],
+    /// Per cell of the slab: where its next varint goes and the last pair.
+    lists: Vec<(usize, u32)>,
+}
+
+impl PairSink for Writer<'_> {
+    #[inline(always)]
+    fn push(&mut self, pair: u32, successor: usize) {
+        let (fill, last) = &mut self.lists[successor - self.first];
+        *fill += write_varint(&mut self.bytes[*fill..], pair - *last);
+        *last = pair;
+    }
 }
 
 impl PreLists {
@@ -54,25 +110,20 @@ impl PreLists {
     /// (contiguous, ascending ranges of successor cells that cover `0..n_cells`): one pass to size
     /// each list, one to write it.
     pub fn encode(n_cells: usize, transitions: &impl Transitions, slabs: &[Range<usize>]) -> PreLists {
-        let sizes: Vec<Vec<usize>> = slabs
+        let sizes: Vec<Sizer> = slabs
             .par_iter()
             .map(|slab| {
-                // The first pair of a list is its delta from 0: the encoding needs no first-pair test.
-                let mut size = vec![0usize; slab.len()];
-                let mut last = vec![0u32; slab.len()];
-                transitions.visit(slab.clone(), |pair, s| {
-                    let k = s - slab.start;
-                    size[k] += varint_len(pair - last[k]);
-                    last[k] = pair;
-                });
-                size
+                let mut sizer = Sizer { first: slab.start, lists: vec![(0, 0); slab.len()] };
+                transitions.visit(slab.clone(), &mut sizer);
+                sizer
             })
             .collect();
         let mut ptr = Vec::with_capacity(n_cells + 1);
         ptr.push(0usize);
-        for size in sizes.iter().flatten() {
-            ptr.push(ptr[ptr.len() - 1] + size);
+        for (size, _) in sizes.iter().flat_map(|s| &s.lists) {
+            ptr.push(ptr[ptr.len() - 1] + *size as usize);
         }
+        drop(sizes);
         let mut bytes = vec![0u8; ptr[n_cells]];
         let mut chunks = Vec::with_capacity(slabs.len());
         let mut rest = bytes.as_mut_slice();
@@ -83,13 +134,8 @@ impl PreLists {
         }
         chunks.into_par_iter().zip(slabs.par_iter()).for_each(|(chunk, slab)| {
             let base = ptr[slab.start];
-            let mut fill: Vec<usize> = ptr[slab.start..slab.end].iter().map(|p| p - base).collect();
-            let mut last = vec![0u32; slab.len()];
-            transitions.visit(slab.clone(), |pair, s| {
-                let k = s - slab.start;
-                fill[k] += write_varint(&mut chunk[fill[k]..], pair - last[k]);
-                last[k] = pair;
-            });
+            let lists = ptr[slab.start..slab.end].iter().map(|p| (p - base, 0)).collect();
+            transitions.visit(slab.clone(), &mut Writer { first: slab.start, bytes: chunk, lists });
         });
         PreLists { ptr, bytes }
     }
@@ -151,10 +197,10 @@ mod tests {
     struct Lists(Vec<(u32, usize)>);
 
     impl Transitions for Lists {
-        fn visit(&self, successors: Range<usize>, mut f: impl FnMut(u32, usize)) {
+        fn visit(&self, successors: Range<usize>, sink: &mut impl PairSink) {
             for (pair, s) in &self.0 {
                 if successors.contains(s) {
-                    f(*pair, *s);
+                    sink.push(*pair, *s);
                 }
             }
         }

@@ -12,7 +12,7 @@ use crate::abstraction::inputs::InputId;
 use crate::abstraction::invariance::ClassMotions;
 use crate::abstraction::overapprox::{Overapproximation, Successors};
 use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
-use crate::abstraction::pre_lists::{self, PreLists, Transitions};
+use crate::abstraction::pre_lists::{self, PairSink, PreLists, Transitions};
 use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
 use crate::model::LANES;
@@ -456,28 +456,28 @@ impl<'a> SlabbedPosts<'a> {
 
 impl Transitions for SlabbedPosts<'_> {
     #[inline(always)]
-    fn visit(&self, successors: std::ops::Range<usize>, f: impl FnMut(u32, usize)) {
+    fn visit(&self, successors: std::ops::Range<usize>, sink: &mut impl PairSink) {
         let at = self.pair_ranges.partition_point(|(start, _)| *start < successors.start);
         let pairs = self.pair_ranges.get(at).map_or(0..0, |(_, r)| r.clone());
-        self.posts.visit(successors, pairs, f);
+        self.posts.visit(successors, pairs, sink);
     }
 }
 
 impl Posts {
-    /// Calls `f(pair, successor)` for the transitions of `pairs` into `successors`, ascending.
+    /// Pushes the transitions of `pairs` into `successors` to `sink`, ascending.
     #[inline(always)]
     fn visit(
         &self,
         successors: std::ops::Range<usize>,
         pairs: std::ops::Range<usize>,
-        mut f: impl FnMut(u32, usize),
+        sink: &mut impl PairSink,
     ) {
         match self {
             Posts::Lists { ptr, cells } => {
                 for pair in pairs {
                     for s in &cells[ptr[pair]..ptr[pair + 1]] {
                         if successors.contains(&s.index()) {
-                            f(pair as u32, s.index());
+                            sink.push(pair as u32, s.index());
                         }
                     }
                 }
@@ -501,22 +501,24 @@ impl Posts {
                     clipped[..dim].copy_from_slice(ext);
                     clipped[0] = (to - from) as u8;
                     let start = *first as usize + (from - lo0) * stride0;
-                    for_each_in_box(start, &clipped[..dim], strides, |s| f(pair as u32, s));
+                    for_each_in_box(start, &clipped[..dim], strides, |s| sink.push(pair as u32, s));
                 }
             }
         }
     }
 }
 
-/// Visits the grid indices of a box in ascending order, the last axis (stride 1) in a plain loop.
+/// Visits the grid indices of a box in ascending order: the last axis (stride 1) in a plain
+/// loop, the others as an odometer that carries the base index along.
 #[inline(always)]
 fn for_each_in_box(first: usize, extents: &[u8], strides: &[u32], mut f: impl FnMut(usize)) {
     let last = extents.len() - 1;
+    let run = usize::from(extents[last]);
     let mut offsets = [0u8; MAX_BOX_DIM];
+    let mut base = first;
     loop {
-        let base = first + (0..last).map(|i| usize::from(offsets[i]) * strides[i] as usize).sum::<usize>();
-        for k in 0..usize::from(extents[last]) {
-            f(base + k);
+        for s in base..base + run {
+            f(s);
         }
         let mut axis = last;
         loop {
@@ -524,10 +526,12 @@ fn for_each_in_box(first: usize, extents: &[u8], strides: &[u32], mut f: impl Fn
                 return;
             }
             axis -= 1;
-            if offsets[axis] + 1 < extents[axis] {
-                offsets[axis] += 1;
+            base += strides[axis] as usize;
+            offsets[axis] += 1;
+            if offsets[axis] < extents[axis] {
                 break;
             }
+            base -= usize::from(extents[axis]) * strides[axis] as usize;
             offsets[axis] = 0;
         }
     }
@@ -864,6 +868,58 @@ mod tests {
                 assert!(counted.self_loops > 0 && counted.transitions > counted.admissible_pairs, "{path}");
                 assert_eq!(matches!(a.posts, Posts::Boxes { .. }), path.contains("arm"), "{path}");
             }
+        }
+    }
+
+    /// The cells of a box by the odometer, against the product of its axis ranges.
+    fn box_cells(first: usize, extents: &[u8], strides: &[u32]) -> Vec<usize> {
+        let mut cells = Vec::new();
+        for_each_in_box(first, extents, strides, |s| cells.push(s));
+        cells
+    }
+
+    fn box_cells_by_product(first: usize, extents: &[u8], strides: &[u32]) -> Vec<usize> {
+        let mut cells = vec![first];
+        for (extent, stride) in extents.iter().zip(strides) {
+            cells = cells
+                .iter()
+                .flat_map(|c| (0..usize::from(*extent)).map(move |k| c + k * *stride as usize))
+                .collect();
+        }
+        cells.sort_unstable();
+        cells
+    }
+
+    #[test]
+    fn box_odometer_visits_a_hand_checked_box() {
+        // A 2 x 3 x 2 box at grid index (1, 2, 3) of a 4 x 5 x 6 grid (strides 30, 6, 1).
+        let first = 30 + 2 * 6 + 3;
+        let expected = [45, 46, 51, 52, 57, 58, 75, 76, 81, 82, 87, 88];
+        assert_eq!(box_cells(first, &[2, 3, 2], &[30, 6, 1]), expected);
+        assert_eq!(box_cells(7, &[1], &[1]), [7]);
+        assert_eq!(box_cells(7, &[3], &[1]), [7, 8, 9]);
+    }
+
+    proptest::proptest! {
+        /// The odometer visits exactly the product of the axis ranges, ascending, in 1 to
+        /// MAX_BOX_DIM axes, with extents up to 255 on the last axis.
+        #[test]
+        fn box_odometer_visits_the_product_ascending(
+            extents in proptest::collection::vec(1u8..=5, 1..=MAX_BOX_DIM),
+            last in proptest::prop_oneof![1u8..=5, 250u8..=255],
+            first in 0usize..1000,
+        ) {
+            let mut extents = extents;
+            let n = extents.len();
+            extents[n - 1] = last;
+            // Strides of a grid whose axes are one cell longer than the box's extents.
+            let mut strides = vec![1u32; extents.len()];
+            for i in (0..extents.len() - 1).rev() {
+                strides[i] = strides[i + 1] * (u32::from(extents[i + 1]) + 1);
+            }
+            let cells = box_cells(first, &extents, &strides);
+            proptest::prop_assert!(cells.windows(2).all(|w| w[0] < w[1]));
+            proptest::prop_assert_eq!(cells, box_cells_by_product(first, &extents, &strides));
         }
     }
 
