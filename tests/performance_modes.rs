@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use symbench::abstraction::{Abstraction, Overapproximation};
-use symbench::job::synthesize::synthesize;
+use symbench::abstraction::{Abstraction, NominalSuccessors, Overapproximation};
+use symbench::job::synthesize::{nominal_successors, synthesize};
 use symbench::space::grid::CellId;
 use symbench::world::World;
 
@@ -105,6 +105,36 @@ fn skipping_the_avoided_cells_keeps_the_controller() {
         assert_eq!(full.controller.value(0, c), skip.controller.value(0, c), "cell {c:?}");
     }
     assert_eq!(full.controller.stats().winning_cells, skip.controller.stats().winning_cells);
+}
+
+/// A sound controller does not read the nominal successors, so its builds skip them: the same
+/// relation, no nominal cell, a smaller store; a plan (the paper's literal variant) keeps them.
+#[test]
+fn skipping_the_nominal_successors_keeps_the_relation() {
+    let world = vehicle("");
+    assert_eq!(nominal_successors(&world), NominalSuccessors::Skip);
+    let over =
+        Overapproximation::new(&world.partition, world.system.dynamics(), &world.inputs, &world.abstraction)
+            .expect("valid");
+    let kept = Abstraction::build_except(&over, &[], NominalSuccessors::Keep).expect("builds");
+    let skipped = Abstraction::build_except(&over, &[], NominalSuccessors::Skip).expect("builds");
+    let pairs = || world.partition.cell_ids().flat_map(|c| world.inputs.input_ids().map(move |u| (c, u)));
+    assert!(pairs().all(|(c, u)| kept.post(c, u).to_vec() == skipped.post(c, u).to_vec()));
+    assert!(world.partition.cell_ids().all(|s| kept.pre(s).eq(skipped.pre(s))));
+    assert!(pairs().any(|(c, u)| kept.nominal_successor(c, u).is_some()));
+    assert!(pairs().all(|(c, u)| skipped.nominal_successor(c, u).is_none()));
+    let n_pairs = world.partition.n_cells() * world.inputs.n_inputs();
+    assert_eq!(kept.stats().store_bytes - skipped.stats().store_bytes, 4 * n_pairs);
+    let sound = synthesize(&world).expect("synth");
+    assert!(pairs().all(|(c, u)| sound.abstraction().nominal_successor(c, u).is_none()));
+
+    let plan_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/paper-delay-free-plan.toml");
+    let plan_world = World::load(&plan_file).expect("shipped world");
+    assert_eq!(nominal_successors(&plan_world), NominalSuccessors::Keep);
+    let plan = synthesize(&plan_world).expect("synth");
+    let plan_pairs =
+        plan_world.partition.cell_ids().flat_map(|c| plan_world.inputs.input_ids().map(move |u| (c, u)));
+    assert!(plan_pairs.filter(|(c, u)| plan.abstraction().nominal_successor(*c, *u).is_some()).count() > 0);
 }
 
 #[test]

@@ -19,4 +19,4 @@ pub use inputs::{InputId, InputSet};
 pub use overapprox::{Overapproximation, Successors};
 pub use params::{AbstractionParams, GrowthBound, Integration, NominalStart, Overflow};
 pub use post::Post;
-pub use store::{Abstraction, AbstractionStats, MAX_PAIRS, check_pairs};
+pub use store::{Abstraction, AbstractionStats, MAX_PAIRS, NominalSuccessors, check_pairs};

@@ -98,8 +98,9 @@ struct Row {
     firsts: Vec<u32>,
     /// Per input, the box's extent per axis; zeros for an inadmissible input (boxes).
     extents: Vec<u8>,
-    /// The nominal successor's cell per input, [`NO_CELL`] if none.
+    /// The nominal successor's cell per input, [`NO_CELL`] if none; empty unless `keep_nominal`.
     nominal: Vec<u32>,
+    keep_nominal: bool,
     /// A box had more than 255 cells along an axis: the build is redone with lists.
     too_wide: bool,
     /// The row's transitions, admissible pairs and self-loops, counted as they are pushed.
@@ -135,16 +136,29 @@ impl RelationCounts {
 /// The nominal successor of an inadmissible pair.
 const NO_CELL: u32 = u32::MAX;
 
+/// Whether a build records each pair's nominal successor cell: only a plan's choice of input
+/// reads it ([`Controller::choose`](crate::synthesis::controller::Controller::choose)), and it
+/// costs a cell lookup and 4 bytes per pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NominalSuccessors {
+    /// Recorded; [`Abstraction::nominal_successor`] answers.
+    Keep,
+    /// Not computed; [`Abstraction::nominal_successor`] is `None` for every pair.
+    Skip,
+}
+
 impl Row {
     /// Room for `n_pairs` (cell, input) pairs.
-    fn with_capacity(n_pairs: usize, dim: usize, boxes: bool) -> Self {
+    fn with_capacity(n_pairs: usize, dim: usize, boxes: bool, nominal: NominalSuccessors) -> Self {
         let (lists, boxes) = (if boxes { 0 } else { n_pairs }, if boxes { n_pairs } else { 0 });
+        let keep_nominal = nominal == NominalSuccessors::Keep;
         Row {
             counts: Vec::with_capacity(lists),
             succs: Vec::new(),
             firsts: Vec::with_capacity(boxes),
             extents: Vec::with_capacity(boxes * dim),
-            nominal: Vec::with_capacity(n_pairs),
+            nominal: Vec::with_capacity(if keep_nominal { n_pairs } else { 0 }),
+            keep_nominal,
             too_wide: false,
             counts_so_far: RelationCounts::default(),
         }
@@ -157,7 +171,9 @@ impl Row {
         } else {
             self.counts.push(0);
         }
-        self.nominal.push(NO_CELL);
+        if self.keep_nominal {
+            self.nominal.push(NO_CELL);
+        }
     }
 
     /// Appends the successor list of one more input (in input order) of the cell `own`.
@@ -171,7 +187,9 @@ impl Row {
         let list = &self.succs[before..];
         self.counts_so_far.add_pair(list.len(), list.binary_search(&own).is_ok());
         self.counts.push(list.len() as u32);
-        self.nominal.push(partition.cell_of(&reach.centre()).map_or(NO_CELL, |c| c.0));
+        if self.keep_nominal {
+            self.nominal.push(partition.cell_of(&reach.centre()).map_or(NO_CELL, |c| c.0));
+        }
     }
 
     /// Appends the successor box of the reach box `[lo, hi]` (in input order) of the cell whose
@@ -193,11 +211,13 @@ impl Row {
             self.too_wide |= extent > usize::from(u8::MAX);
             self.extents.push(extent.min(usize::from(u8::MAX)) as u8);
         }
-        let mut centre = [0.0f64; MAX_BOX_DIM];
-        for i in 0..dim {
-            centre[i] = 0.5 * (lo[i] + hi[i]);
+        if self.keep_nominal {
+            let mut centre = [0.0f64; MAX_BOX_DIM];
+            for i in 0..dim {
+                centre[i] = 0.5 * (lo[i] + hi[i]);
+            }
+            self.nominal.push(partition.cell_of(&centre[..dim]).map_or(NO_CELL, |c| c.0));
         }
-        self.nominal.push(partition.cell_of(&centre[..dim]).map_or(NO_CELL, |c| c.0));
     }
 }
 
@@ -323,7 +343,7 @@ pub struct AbstractionStats {
     /// Pairs (cell, input) processed per second.
     pub pairs_per_sec: f64,
     /// Bytes held by the transition store (posts, pre lists with their pointers, and each pair's
-    /// nominal successor).
+    /// nominal successor when it is kept).
     pub store_bytes: usize,
 }
 
@@ -546,23 +566,28 @@ pub struct Abstraction {
     posts: Posts,
     pre: PreLists,
     /// Per pair, the cell of the nominal successor x(tau, s, u) (the reach box's centre);
-    /// [`NO_CELL`] for inadmissible pairs and hand-built abstractions.
+    /// [`NO_CELL`] for inadmissible pairs and hand-built abstractions; empty when the build
+    /// skipped them ([`NominalSuccessors::Skip`]).
     nominal: Vec<u32>,
     stats: AbstractionStats,
 }
 
 impl Abstraction {
     /// Builds the transition relation for every (cell, input) pair in parallel. The result does not
-    /// depend on the number of threads.
+    /// depend on the number of threads. Records the nominal successors.
     pub fn build(over: &Overapproximation<'_>) -> Result<Self> {
-        Abstraction::build_except(over, &[])
+        Abstraction::build_except(over, &[], NominalSuccessors::Keep)
     }
 
     /// [`Abstraction::build`], except that the cells with `skip[c]` get no transitions (SCOTS's
     /// `avoid`); an empty `skip` skips none. With invariant coordinates the nominal motions come
     /// from [`ClassMotions`], one integration per class and input. On a partition without zoom
     /// cells the posts are stored as boxes.
-    pub fn build_except(over: &Overapproximation<'_>, skip: &[bool]) -> Result<Self> {
+    pub fn build_except(
+        over: &Overapproximation<'_>,
+        skip: &[bool],
+        nominal: NominalSuccessors,
+    ) -> Result<Self> {
         let start = Instant::now();
         let partition = over.partition();
         let (n_cells, n_inputs) = (partition.n_cells(), over.inputs().n_inputs());
@@ -571,12 +596,12 @@ impl Abstraction {
         let invariant = &over.params().invariant_coordinates;
         let classes = if invariant.is_empty() { None } else { Some(ClassMotions::new(over, invariant)?) };
         let boxes = stores_boxes(partition);
-        let mut rows = build_rows(over, classes.as_ref(), skip, boxes)?;
+        let mut rows = build_rows(over, classes.as_ref(), skip, boxes, nominal)?;
         if boxes && rows.iter().any(|r| r.too_wide) {
-            rows = build_rows(over, classes.as_ref(), skip, false)?;
+            rows = build_rows(over, classes.as_ref(), skip, false, nominal)?;
         }
         let mut abstraction = if boxes && !rows.is_empty() && rows[0].counts.is_empty() {
-            Abstraction::from_box_rows(partition, n_inputs, rows)
+            Abstraction::from_box_rows(partition, n_inputs, rows, nominal)
         } else {
             Abstraction::from_rows(n_cells, n_inputs, rows)
         };
@@ -638,22 +663,28 @@ impl Abstraction {
     }
 
     /// The store from per-cell box rows.
-    fn from_box_rows(partition: &Partition, n_inputs: usize, rows: Vec<Row>) -> Self {
+    fn from_box_rows(
+        partition: &Partition,
+        n_inputs: usize,
+        rows: Vec<Row>,
+        nominal: NominalSuccessors,
+    ) -> Self {
         let (n_pairs, dim) = (partition.n_cells() * n_inputs, partition.dim());
         let counts = rows.iter().fold(RelationCounts::default(), |a, r| a.sum(r.counts_so_far));
         // Every row but the last holds ROW_CELLS cells: copied into place in parallel.
         let row_pairs = (ROW_CELLS * n_inputs).max(1);
-        let (mut firsts, mut extents, mut nominal) =
-            (vec![0; n_pairs], vec![0; n_pairs * dim], vec![0; n_pairs]);
-        rows.into_par_iter()
+        let (mut firsts, mut extents) = (vec![0; n_pairs], vec![0; n_pairs * dim]);
+        rows.par_iter()
             .zip(firsts.par_chunks_mut(row_pairs))
             .zip(extents.par_chunks_mut(row_pairs * dim))
-            .zip(nominal.par_chunks_mut(row_pairs))
-            .for_each(|(((row, firsts), extents), nominal)| {
+            .for_each(|((row, firsts), extents)| {
                 firsts.copy_from_slice(&row.firsts);
                 extents.copy_from_slice(&row.extents);
-                nominal.copy_from_slice(&row.nominal);
             });
+        let mut nominal = if nominal == NominalSuccessors::Keep { vec![0; n_pairs] } else { Vec::new() };
+        rows.par_iter()
+            .zip(nominal.par_chunks_mut(row_pairs))
+            .for_each(|(row, nominal)| nominal.copy_from_slice(&row.nominal));
         let strides = partition.strides().iter().map(|s| *s as u32).collect();
         let shape = partition.axes().iter().map(|a| a.n_cells() as u32).collect();
         Abstraction::from_posts(
@@ -770,7 +801,7 @@ impl Abstraction {
 
     /// The cell of the nominal successor of a pair (the centre of its reach box), if known.
     pub fn nominal_successor(&self, cell: CellId, input: InputId) -> Option<CellId> {
-        let c = self.nominal[self.pair(cell, input)];
+        let c = *self.nominal.get(self.pair(cell, input))?;
         (c != NO_CELL).then_some(CellId(c))
     }
 
@@ -796,6 +827,7 @@ fn build_rows(
     classes: Option<&ClassMotions>,
     skip: &[bool],
     boxes: bool,
+    nominal: NominalSuccessors,
 ) -> Result<Vec<Row>> {
     let partition = over.partition();
     let (n_cells, n_inputs, dim) = (partition.n_cells(), over.inputs().n_inputs(), partition.dim());
@@ -807,7 +839,7 @@ fn build_rows(
             |scratch, chunk| -> Result<Row> {
                 crate::interrupt::check("the abstraction")?;
                 let cells = chunk * ROW_CELLS..((chunk + 1) * ROW_CELLS).min(n_cells);
-                let mut row = Row::with_capacity(cells.len() * n_inputs, dim, boxes);
+                let mut row = Row::with_capacity(cells.len() * n_inputs, dim, boxes, nominal);
                 // Cells wait in the scratch until a group of LANES is full or a skipped cell comes.
                 let mut group = 0;
                 for c in cells.clone() {
@@ -857,7 +889,7 @@ mod tests {
             let n_cells = world.partition.n_cells();
             let skip: Vec<bool> = (0..n_cells).map(|c| c % 7 == 3).collect();
             for skip in [&[][..], &skip[..]] {
-                let a = Abstraction::build_except(&over, skip).expect("builds");
+                let a = Abstraction::build_except(&over, skip, NominalSuccessors::Keep).expect("builds");
                 let counted = a.posts.count(a.n_inputs);
                 let kept = RelationCounts {
                     transitions: a.stats.transitions,

@@ -4,7 +4,7 @@
 //! (never more than it does).
 
 use crate::abstraction::time_delay::{InitialCondition, TimeDelayModel};
-use crate::abstraction::{Abstraction, Integration, Overapproximation};
+use crate::abstraction::{Abstraction, Integration, NominalSuccessors, Overapproximation};
 use crate::error::{Error, Result};
 use crate::plant::PlantKind;
 use crate::sim::Tracking;
@@ -68,6 +68,14 @@ pub fn skipped_cells(world: &World) -> &[bool] {
     }
 }
 
+/// Whether the world's controller reads the nominal successors: only a plan's does.
+pub fn nominal_successors(world: &World) -> NominalSuccessors {
+    match &world.spec {
+        Some(spec) if spec.synthesis == SynthesisKind::Plan => NominalSuccessors::Keep,
+        _ => NominalSuccessors::Skip,
+    }
+}
+
 /// The world's one-step over-approximation, with the dynamics its model uses (the delayed
 /// system's instantaneous part for a time-delay model); a growth matrix refused for its system
 /// is reported with the world's file and key.
@@ -83,8 +91,8 @@ pub fn overapproximation(world: &World) -> Result<Overapproximation<'_>> {
 pub fn build(world: &World) -> Result<Built<'_>> {
     let over = overapproximation(world)?;
     let Some(config) = &world.time_delay else {
-        let abstraction =
-            Abstraction::build_except(&over, skipped_cells(world)).map_err(|e| e.in_world(&world.file))?;
+        let abstraction = Abstraction::build_except(&over, skipped_cells(world), nominal_successors(world))
+            .map_err(|e| e.in_world(&world.file))?;
         return Ok(Built { over, model: SymbolicModel::DelayFree(Box::new(abstraction)) });
     };
     let spec = world.spec.as_ref().ok_or_else(|| Error::MissingSection {
