@@ -36,8 +36,9 @@ pub fn check_pairs(n_cells: usize, n_inputs: usize) -> Result<()> {
     Ok(())
 }
 
-/// Bytes per (cell, input) pair at the build's peak, rows and store side by side: the box or row
-/// pointer and the nominal successor, twice.
+/// Bytes per (cell, input) pair at the build's peak, an upper bound for both stores: list rows
+/// and the list store side by side (the row pointer and the nominal successor, twice); a box
+/// store is written in place and needs less.
 const BYTES_PER_PAIR: f64 = 24.0;
 /// Bytes per transition at the peak: a varint pre entry (at most 5 bytes, 1-2 typically) with
 /// box posts; with lists also the rows' list and the post list (4 bytes each).
@@ -162,6 +163,17 @@ impl Row {
             too_wide: false,
             counts_so_far: RelationCounts::default(),
         }
+    }
+
+    /// Empties the row for the next chunk, keeping its capacity.
+    fn clear(&mut self) {
+        self.counts.clear();
+        self.succs.clear();
+        self.firsts.clear();
+        self.extents.clear();
+        self.nominal.clear();
+        self.too_wide = false;
+        self.counts_so_far = RelationCounts::default();
     }
 
     fn push_inadmissible(&mut self, dim: usize, boxes: bool) {
@@ -595,15 +607,17 @@ impl Abstraction {
         check_budget(over)?;
         let invariant = &over.params().invariant_coordinates;
         let classes = if invariant.is_empty() { None } else { Some(ClassMotions::new(over, invariant)?) };
-        let boxes = stores_boxes(partition);
-        let mut rows = build_rows(over, classes.as_ref(), skip, boxes, nominal)?;
-        if boxes && rows.iter().any(|r| r.too_wide) {
-            rows = build_rows(over, classes.as_ref(), skip, false, nominal)?;
-        }
-        let mut abstraction = if boxes && !rows.is_empty() && rows[0].counts.is_empty() {
-            Abstraction::from_box_rows(partition, n_inputs, rows, nominal)
+        let store = if stores_boxes(partition) && n_cells > 0 {
+            Some(build_box_store(over, classes.as_ref(), skip, nominal)?).filter(|s| !s.too_wide)
         } else {
-            Abstraction::from_rows(n_cells, n_inputs, rows)
+            None
+        };
+        let mut abstraction = match store {
+            Some(store) => Abstraction::from_box_store(partition, n_inputs, store),
+            None => {
+                let rows = build_list_rows(over, classes.as_ref(), skip, nominal)?;
+                Abstraction::from_rows(n_cells, n_inputs, rows)
+            }
         };
         let build_secs = start.elapsed().as_secs_f64();
         abstraction.stats.build_secs = build_secs;
@@ -662,29 +676,9 @@ impl Abstraction {
         Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr, cells }, nominal, Some(counts))
     }
 
-    /// The store from per-cell box rows.
-    fn from_box_rows(
-        partition: &Partition,
-        n_inputs: usize,
-        rows: Vec<Row>,
-        nominal: NominalSuccessors,
-    ) -> Self {
-        let (n_pairs, dim) = (partition.n_cells() * n_inputs, partition.dim());
-        let counts = rows.iter().fold(RelationCounts::default(), |a, r| a.sum(r.counts_so_far));
-        // Every row but the last holds ROW_CELLS cells: copied into place in parallel.
-        let row_pairs = (ROW_CELLS * n_inputs).max(1);
-        let (mut firsts, mut extents) = (vec![0; n_pairs], vec![0; n_pairs * dim]);
-        rows.par_iter()
-            .zip(firsts.par_chunks_mut(row_pairs))
-            .zip(extents.par_chunks_mut(row_pairs * dim))
-            .for_each(|((row, firsts), extents)| {
-                firsts.copy_from_slice(&row.firsts);
-                extents.copy_from_slice(&row.extents);
-            });
-        let mut nominal = if nominal == NominalSuccessors::Keep { vec![0; n_pairs] } else { Vec::new() };
-        rows.par_iter()
-            .zip(nominal.par_chunks_mut(row_pairs))
-            .for_each(|(row, nominal)| nominal.copy_from_slice(&row.nominal));
+    /// The store from a box store built in place.
+    fn from_box_store(partition: &Partition, n_inputs: usize, store: BoxStore) -> Self {
+        let BoxStore { firsts, extents, nominal, counts, .. } = store;
         let strides = partition.strides().iter().map(|s| *s as u32).collect();
         let shape = partition.axes().iter().map(|a| a.n_cells() as u32).collect();
         Abstraction::from_posts(
@@ -821,12 +815,11 @@ impl Abstraction {
     }
 }
 
-/// The rows of every cell, in parallel.
-fn build_rows(
+/// The successor lists of every cell, in parallel: one [`Row`] per chunk of [`ROW_CELLS`] cells.
+fn build_list_rows(
     over: &Overapproximation<'_>,
     classes: Option<&ClassMotions>,
     skip: &[bool],
-    boxes: bool,
     nominal: NominalSuccessors,
 ) -> Result<Vec<Row>> {
     let partition = over.partition();
@@ -837,31 +830,102 @@ fn build_rows(
         .map_init(
             || Scratch::new(partition, n_inputs),
             |scratch, chunk| -> Result<Row> {
-                crate::interrupt::check("the abstraction")?;
-                let cells = chunk * ROW_CELLS..((chunk + 1) * ROW_CELLS).min(n_cells);
-                let mut row = Row::with_capacity(cells.len() * n_inputs, dim, boxes, nominal);
-                // Cells wait in the scratch until a group of LANES is full or a skipped cell comes.
-                let mut group = 0;
-                for c in cells.clone() {
-                    if skip.get(c) == Some(&true) {
-                        build_group(over, classes, scratch, group, &mut row, boxes)?;
-                        group = 0;
-                        (0..n_inputs).for_each(|_| row.push_inadmissible(dim, boxes));
-                        continue;
-                    }
-                    partition.cell_into(CellId(c as u32), &mut scratch.cells[group]);
-                    group += 1;
-                    if group == LANES {
-                        build_group(over, classes, scratch, group, &mut row, boxes)?;
-                        group = 0;
-                    }
-                }
-                build_group(over, classes, scratch, group, &mut row, boxes)?;
-                task.advance(cells.len() as u64);
+                let mut row = Row::with_capacity(ROW_CELLS * n_inputs, dim, false, nominal);
+                let built = build_chunk(over, classes, skip, scratch, chunk, &mut row, false)?;
+                task.advance(built as u64);
                 Ok(row)
             },
         )
         .collect()
+}
+
+/// A box store built in place: each chunk of [`ROW_CELLS`] cells is built into a worker's
+/// reused [`Row`] and copied to its slice of the final arrays, so that no row outlives its chunk.
+struct BoxStore {
+    firsts: Vec<u32>,
+    extents: Vec<u8>,
+    nominal: Vec<u32>,
+    counts: RelationCounts,
+    /// A box had more than 255 cells along an axis: the build is redone with lists.
+    too_wide: bool,
+}
+
+/// The posts of every cell as boxes, in parallel, written in place.
+fn build_box_store(
+    over: &Overapproximation<'_>,
+    classes: Option<&ClassMotions>,
+    skip: &[bool],
+    nominal: NominalSuccessors,
+) -> Result<BoxStore> {
+    let partition = over.partition();
+    let (n_cells, n_inputs, dim) = (partition.n_cells(), over.inputs().n_inputs(), partition.dim());
+    let (n_pairs, row_pairs) = (n_cells * n_inputs, (ROW_CELLS * n_inputs).max(1));
+    let (mut firsts, mut extents) = (vec![0u32; n_pairs], vec![0u8; n_pairs * dim]);
+    let keep = nominal == NominalSuccessors::Keep;
+    let mut nominal_cells = if keep { vec![0u32; n_pairs] } else { Vec::new() };
+    let n_chunks = n_cells.div_ceil(ROW_CELLS);
+    let nominal_chunks: Vec<&mut [u32]> = if keep {
+        nominal_cells.chunks_mut(row_pairs).collect()
+    } else {
+        (0..n_chunks).map(|_| Default::default()).collect()
+    };
+    let task = crate::progress::Task::new("abstraction: cells", n_cells as u64);
+    let chunks: Vec<(RelationCounts, bool)> = firsts
+        .par_chunks_mut(row_pairs)
+        .zip(extents.par_chunks_mut(row_pairs * dim))
+        .zip(nominal_chunks)
+        .enumerate()
+        .map_init(
+            || (Scratch::new(partition, n_inputs), Row::with_capacity(row_pairs, dim, true, nominal)),
+            |(scratch, row), (chunk, ((firsts, extents), nominal))| -> Result<(RelationCounts, bool)> {
+                row.clear();
+                let built = build_chunk(over, classes, skip, scratch, chunk, row, true)?;
+                firsts.copy_from_slice(&row.firsts);
+                extents.copy_from_slice(&row.extents);
+                nominal.copy_from_slice(&row.nominal);
+                task.advance(built as u64);
+                Ok((row.counts_so_far, row.too_wide))
+            },
+        )
+        .collect::<Result<_>>()?;
+    let counts = chunks.iter().fold(RelationCounts::default(), |a, (c, _)| a.sum(*c));
+    let too_wide = chunks.iter().any(|(_, wide)| *wide);
+    Ok(BoxStore { firsts, extents, nominal: nominal_cells, counts, too_wide })
+}
+
+/// Appends the rows of the cells of `chunk` (the `chunk`-th run of [`ROW_CELLS`] cells) to `row`
+/// and returns the number of cells.
+fn build_chunk(
+    over: &Overapproximation<'_>,
+    classes: Option<&ClassMotions>,
+    skip: &[bool],
+    scratch: &mut Scratch,
+    chunk: usize,
+    row: &mut Row,
+    boxes: bool,
+) -> Result<usize> {
+    crate::interrupt::check("the abstraction")?;
+    let partition = over.partition();
+    let (n_cells, n_inputs, dim) = (partition.n_cells(), over.inputs().n_inputs(), partition.dim());
+    let cells = chunk * ROW_CELLS..((chunk + 1) * ROW_CELLS).min(n_cells);
+    // Cells wait in the scratch until a group of LANES is full or a skipped cell comes.
+    let mut group = 0;
+    for c in cells.clone() {
+        if skip.get(c) == Some(&true) {
+            build_group(over, classes, scratch, group, row, boxes)?;
+            group = 0;
+            (0..n_inputs).for_each(|_| row.push_inadmissible(dim, boxes));
+            continue;
+        }
+        partition.cell_into(CellId(c as u32), &mut scratch.cells[group]);
+        group += 1;
+        if group == LANES {
+            build_group(over, classes, scratch, group, row, boxes)?;
+            group = 0;
+        }
+    }
+    build_group(over, classes, scratch, group, row, boxes)?;
+    Ok(cells.len())
 }
 
 /// Pairs per block of the parallel scans over the store.
