@@ -473,20 +473,22 @@ impl<'a> Overapproximation<'a> {
         self.finish_bounds(cell, input, (&start[..n], &r0[..n], &x[..n]), rk4, lo, hi)
     }
 
-    /// [`Overapproximation::reach_bounds`] of [`LANES`] cells under one input, their nominal
-    /// flows integrated together ([`Dynamics::flow_lanes`]): the same bits as one by one. Cell
-    /// `k`'s box goes to `lo[k * n..(k + 1) * n]` and `hi[...]`.
+    /// [`Overapproximation::reach_bounds`] of up to [`LANES`] cells under one input: a full group
+    /// has its nominal flows integrated together ([`Dynamics::flow_lanes`]), the same bits as one
+    /// by one, a shorter group goes one by one. Cell `k`'s box goes to `lo[k * n..(k + 1) * n]`
+    /// and `hi[...]`.
     pub fn reach_bounds_lanes(
         &self,
-        cells: &[Cell; LANES],
+        cells: &[Cell],
         input: InputId,
         rk4: &mut Rk4,
         lo: &mut [f64],
         hi: &mut [f64],
     ) -> Result<()> {
+        debug_assert!(cells.len() <= LANES);
         let n = self.partition.dim();
         let (lo, hi) = (lo.chunks_exact_mut(n), hi.chunks_exact_mut(n));
-        if !self.fast_path() {
+        if cells.len() < LANES || !self.fast_path() {
             for ((cell, lo), hi) in cells.iter().zip(lo).zip(hi) {
                 self.reach_bounds(cell, input, rk4, lo, hi)?;
             }

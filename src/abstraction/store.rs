@@ -16,7 +16,7 @@ use crate::abstraction::pre_lists::{self, PairSink, PreLists, Transitions};
 use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
 use crate::model::LANES;
-use crate::space::grid::{Cell, CellId, Partition};
+use crate::space::grid::{Cell, CellId, GridCell, Partition};
 
 /// The largest number of (cell, input) pairs an abstraction may have: about 30 bytes of row
 /// pointers and counters per pair, so 2^28 pairs stay within the memory of a 24 GB machine even
@@ -273,13 +273,10 @@ fn build_row(
     Ok(())
 }
 
-/// The grid index per axis of a cell of a product grid.
+/// The grid index per axis of a cell of a product grid (whose cell ids are its grid cells).
 fn grid_index(partition: &Partition, id: CellId) -> [usize; MAX_BOX_DIM] {
     let mut own = [0usize; MAX_BOX_DIM];
-    let mut rest = id.index();
-    for (j, stride) in own.iter_mut().zip(partition.strides()) {
-        (*j, rest) = (rest / stride, rest % stride);
-    }
+    own.iter_mut().zip(partition.grid_indices(GridCell(id.0))).for_each(|(j, i)| *j = i);
     own
 }
 
@@ -304,7 +301,7 @@ impl Scratch {
     }
 }
 
-/// [`build_row`] of the first `group` cells of the scratch, in order: a full group of box rows
+/// [`build_row`] of the first `group` cells of the scratch, in order: box rows of a full group
 /// integrated together ([`Overapproximation::reach_bounds_lanes`]), the same bits as one by one.
 fn build_group(
     over: &Overapproximation<'_>,
@@ -315,8 +312,9 @@ fn build_group(
     boxes: bool,
 ) -> Result<()> {
     let Scratch { rk4, cells, lo, hi } = scratch;
-    if group < LANES || classes.is_some() || !boxes {
-        return cells[..group].iter().try_for_each(|cell| build_row(over, classes, cell, rk4, row, boxes));
+    let cells = &cells[..group];
+    if classes.is_some() || !boxes {
+        return cells.iter().try_for_each(|cell| build_row(over, classes, cell, rk4, row, boxes));
     }
     let (dim, n_inputs) = (over.partition().dim(), over.inputs().n_inputs());
     let block = LANES * dim;

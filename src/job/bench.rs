@@ -222,14 +222,7 @@ pub fn floor_secs(world: &World) -> Result<f64> {
                 }
                 let mut sum = 0.0;
                 for input in world.inputs.input_ids() {
-                    if group.len() == LANES {
-                        over.reach_bounds_lanes(cells, input, rk4, lo, hi)?;
-                    } else {
-                        for (k, cell) in cells[..group.len()].iter().enumerate() {
-                            let at = k * dim..(k + 1) * dim;
-                            over.reach_bounds(cell, input, rk4, &mut lo[at.clone()], &mut hi[at])?;
-                        }
-                    }
+                    over.reach_bounds_lanes(&cells[..group.len()], input, rk4, lo, hi)?;
                     sum += hi[0];
                 }
                 Ok(sum)

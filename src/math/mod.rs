@@ -42,7 +42,13 @@ impl BoxN {
 
     /// Whether `other` lies inside this closed box.
     pub fn contains_box(&self, other: &BoxN) -> bool {
-        (0..self.dim()).all(|i| self.lo[i] <= other.lo[i] && other.hi[i] <= self.hi[i])
+        self.contains_bounds(&other.lo, &other.hi)
+    }
+
+    /// Whether the closed box `[lo, hi]` lies inside this one (a cell's bounds, without forming
+    /// a box).
+    pub fn contains_bounds(&self, lo: &[f64], hi: &[f64]) -> bool {
+        (0..self.dim()).all(|i| self.lo[i] <= lo[i] && hi[i] <= self.hi[i])
     }
 
     /// Whether the two closed boxes intersect (touching counts).

@@ -447,12 +447,14 @@ impl Partition {
         (0..self.n_cells as u32).map(CellId)
     }
 
+    /// The index along each axis of a grid cell, first axis first.
+    pub fn grid_indices(&self, g: GridCell) -> impl Iterator<Item = usize> + '_ {
+        multi_index(&self.strides, g.index())
+    }
+
     /// The closed box of a grid cell (refined or not).
     pub fn grid_cell_bounds(&self, g: GridCell) -> BoxN {
-        let (lo, hi) = multi_index(&self.strides, g.index())
-            .zip(&self.axes)
-            .map(|(j, axis)| axis.cell_bounds(j))
-            .unzip();
+        let (lo, hi) = self.grid_indices(g).zip(&self.axes).map(|(j, axis)| axis.cell_bounds(j)).unzip();
         BoxN::new(lo, hi)
     }
 

@@ -66,11 +66,6 @@ pub enum Values {
 impl Values {
     const NONE: u32 = u32::MAX;
 
-    /// `Some(0)` on the cells of the mask, `None` elsewhere (a safety controller's values).
-    pub fn zero_on(mask: CellMask) -> Self {
-        Values::Winning(mask)
-    }
-
     /// The value of a cell.
     #[inline]
     pub fn get(&self, cell: usize) -> Option<u32> {
@@ -195,7 +190,7 @@ impl Controller {
             let safe: CellMask = spec.avoid.iter().map(|a| !a).collect();
             let winning = safety(abstraction, &safe)?;
             let stage =
-                Stage { label: "safe".into(), target: vec![false; n_cells], value: Values::zero_on(winning) };
+                Stage { label: "safe".into(), target: vec![false; n_cells], value: Values::Winning(winning) };
             return Ok(Controller {
                 kind: SynthesisKind::Sound,
                 safety: true,
@@ -526,11 +521,13 @@ fn import_stage(mode: ExportMode, n_nodes: usize) -> Result<Stage> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::space::quantize::{CellSet, Quantizer};
+    use crate::synthesis::games::fixtures::game;
 
     /// Both representations read alike, and compare equal when every cell's value is the same.
     #[test]
     fn values_read_alike_in_both_representations() {
-        let winning = Values::zero_on(vec![true, false, true]);
+        let winning = Values::Winning(vec![true, false, true]);
         let steps = Values::from(vec![Some(0), None, Some(0)]);
         assert_eq!((winning.get(0), winning.get(1), winning.get(2)), (Some(0), None, Some(0)));
         assert_eq!(winning, steps);
@@ -539,8 +536,6 @@ mod tests {
         assert_ne!(winning, Values::from(vec![Some(0), None]));
         assert_eq!(Values::from(vec![Some(u32::MAX - 1)]).get(0), Some(u32::MAX - 1));
     }
-    use crate::space::quantize::{CellSet, Quantizer};
-    use crate::synthesis::games::fixtures::game;
 
     fn spec(targets: &[&[usize]], repeat: bool) -> AbstractSpec {
         AbstractSpec {

@@ -18,7 +18,7 @@ pub fn cells_inside(partition: &Partition, region: &BoxN) -> CellMask {
         .cell_ids()
         .map(|id| {
             partition.cell_into(id, &mut cell);
-            (0..cell.lo.len()).all(|i| region.lo[i] <= cell.lo[i] && cell.hi[i] <= region.hi[i])
+            region.contains_bounds(&cell.lo, &cell.hi)
         })
         .collect()
 }
