@@ -65,9 +65,10 @@ fn print_summary(world: &World, report: &RunReport<'_>) {
             file.display()
         ),
         None => println!(
-            "synthesis    {}, {} modes, {:.4} s",
+            "synthesis    {}, {} modes ({} games), {:.4} s",
             controller_label(world, &s.controller),
             s.controller.n_modes(),
+            s.controller.games,
             s.controller.synth_secs
         ),
     }

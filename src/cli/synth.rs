@@ -48,7 +48,10 @@ pub fn run(path: &Path, as_json: bool, export: Option<&Path>) -> Outcome {
     );
     println!("synthesis    {}", controller_label(&world, &s.controller));
     println!("modes        {} (winning cells per mode {:?})", stats.modes, stats.winning_per_mode);
-    println!("time         {:.4} s", stats.synth_secs);
+    println!(
+        "time         {:.4} s ({} games; stages with equal targets share one)",
+        stats.synth_secs, stats.games
+    );
     if s.initial_winning && s.controller.safety {
         println!("initial      winning: the controller keeps the state in the safe set forever");
     } else if s.initial_winning {

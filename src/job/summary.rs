@@ -146,6 +146,7 @@ pub fn synthesis(world: &World, s: &Synthesized<'_>) -> Value {
         "winning_per_mode": stats.winning_per_mode,
         "target_cells_per_mode": stats.target_cells_per_mode,
         "iterations": stats.iterations,
+        "games": stats.games,
         "synth_secs": stats.synth_secs,
     })
 }

@@ -128,8 +128,42 @@ pub struct Controller {
     pub avoid: CellMask,
     /// Outer iterations of the repeat fixed point (1 without repeat).
     pub iterations: usize,
+    /// Games solved ([`SynthesisStats::games`]).
+    pub games: usize,
     /// Wall-clock seconds of the synthesis.
     pub synth_secs: f64,
+}
+
+/// The games of a synthesis by their targets: a reach game (Algorithm 2, or the plan's distance)
+/// is a function of its target and the fixed avoid set, so stages with equal targets (the
+/// paper's sequence visits S1 four times in a cycle) take one solution. Keeps the targets of the
+/// current and the previous iteration of the repeat fixed point, at most two per stage.
+#[derive(Default)]
+struct SolvedGames {
+    previous: Vec<(CellMask, Values)>,
+    current: Vec<(CellMask, Values)>,
+}
+
+impl SolvedGames {
+    /// The values of the game with `target`: a stored solution, or `solve()`, stored.
+    fn value_of(&mut self, target: &CellMask, solve: impl FnOnce() -> Result<Values>) -> Result<Values> {
+        let stored =
+            |games: &[(CellMask, Values)]| games.iter().find(|(t, _)| t == target).map(|(_, v)| v.clone());
+        if let Some(value) = stored(&self.current) {
+            return Ok(value);
+        }
+        let value = match stored(&self.previous) {
+            Some(value) => value,
+            None => solve()?,
+        };
+        self.current.push((target.clone(), value.clone()));
+        Ok(value)
+    }
+
+    /// Ends an iteration: its games become the ones kept for the next.
+    fn keep_last_iteration(&mut self) {
+        self.previous = std::mem::take(&mut self.current);
+    }
 }
 
 /// Where a repeating sequence may start a new cycle in the first stage: cells of its domain off its
@@ -170,6 +204,8 @@ pub struct SynthesisStats {
     pub target_cells_per_mode: Vec<usize>,
     /// Outer iterations of the repeat fixed point.
     pub iterations: usize,
+    /// Games solved: stages (of any iteration) whose targets are equal share one.
+    pub games: usize,
     /// Wall-clock seconds.
     pub synth_secs: f64,
 }
@@ -198,6 +234,7 @@ impl Controller {
                 stages: vec![stage],
                 avoid: spec.avoid.clone(),
                 iterations: 1,
+                games: 1,
                 synth_secs: start.elapsed().as_secs_f64(),
             });
         }
@@ -210,7 +247,8 @@ impl Controller {
         // with an input that stays in dom(stage 0), since a new visit takes at least one step.
         // Iterate until that set stops shrinking (a greatest fixed point; all steps are monotone).
         let mut first_domain: CellMask = vec![true; n_cells];
-        let mut iterations = 0;
+        let (mut iterations, mut games) = (0, 0);
+        let mut solved = SolvedGames::default();
         let stages = loop {
             iterations += 1;
             let mut stages: Vec<Stage> = Vec::with_capacity(spec.targets.len());
@@ -219,10 +257,14 @@ impl Controller {
             for (target, label) in spec.targets.iter().zip(&spec.labels).rev() {
                 task.advance(1);
                 let effective: CellMask = target.iter().zip(&after).map(|(t, a)| *t && *a).collect();
-                let value = solve(&effective)?;
-                after = value.iter().map(Option::is_some).collect();
-                stages.push(Stage { label: label.clone(), target: effective, value: value.into() });
+                let value = solved.value_of(&effective, || {
+                    games += 1;
+                    solve(&effective).map(Values::from)
+                })?;
+                after = value.iter().map(|v| v.is_some()).collect();
+                stages.push(Stage { label: label.clone(), target: effective, value });
             }
+            solved.keep_last_iteration();
             stages.reverse();
             if !spec.repeat {
                 break stages;
@@ -240,6 +282,7 @@ impl Controller {
             stages,
             avoid: spec.avoid.clone(),
             iterations,
+            games,
             synth_secs: start.elapsed().as_secs_f64(),
         })
     }
@@ -340,6 +383,7 @@ impl Controller {
             winning_per_mode: self.stages.iter().map(Stage::domain_size).collect(),
             target_cells_per_mode: self.stages.iter().map(|s| count(&s.target)).collect(),
             iterations: self.iterations,
+            games: self.games,
             synth_secs: self.synth_secs,
         }
     }
@@ -490,6 +534,7 @@ impl Controller {
             stages,
             avoid,
             iterations: 0,
+            games: 0,
             synth_secs: 0.0,
         })
     }
@@ -570,6 +615,42 @@ mod tests {
             .expect("not interrupted");
         assert_eq!(p.stages[0].value.get(3), Some(0));
         assert!(!p.stats().guaranteed);
+    }
+
+    /// Stages with equal targets share one game, and every stage's values are those of a game
+    /// solved afresh on its target, in sequences and repeating ones, sound and plan.
+    #[test]
+    fn stages_with_equal_targets_share_one_game() {
+        let g = game();
+        let avoid = vec![false; 6];
+        // {0} three times: one game. {1}, {0}, {1}, {0}: {0}, then {1}, then the empty target
+        // twice (cell 1 is not winning for stage 2 after {1}'s domain {1, 4}), three games.
+        for (targets, games) in [(&[&[0][..], &[0], &[0]][..], 1), (&[&[1][..], &[0], &[1], &[0]][..], 3)] {
+            let c = Controller::synthesize(&g, &spec(targets, false), SynthesisKind::Sound)
+                .expect("not interrupted");
+            assert_eq!((c.stats().games, c.n_modes()), (games, targets.len()), "{targets:?}");
+        }
+        let specs = [
+            spec(&[&[1], &[0], &[1], &[0]], false),
+            spec(&[&[0], &[2], &[0]], true),
+            spec(&[&[0], &[0]], true),
+        ];
+        for (spec, kind) in specs.iter().flat_map(|s| [(s, SynthesisKind::Sound), (s, SynthesisKind::Plan)]) {
+            let c = Controller::synthesize(&g, spec, kind).expect("not interrupted");
+            for stage in &c.stages {
+                let fresh = match kind {
+                    SynthesisKind::Sound => crate::synthesis::games::reach(&g, &stage.target, &avoid),
+                    SynthesisKind::Plan => crate::synthesis::games::plan_distance(&g, &stage.target, &avoid),
+                };
+                assert_eq!(
+                    stage.value.to_vec(),
+                    fresh.expect("not interrupted"),
+                    "{kind:?}, {}",
+                    stage.label
+                );
+            }
+            assert!(c.stats().games <= c.n_modes() * c.stats().iterations);
+        }
     }
 
     #[test]
