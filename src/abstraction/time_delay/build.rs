@@ -17,7 +17,7 @@ use crate::abstraction::time_delay::params::{DelayRule, SegmentRanges, TimeDelay
 use crate::abstraction::time_delay::rule::{PaperRule, SoundRule, StepResult};
 use crate::abstraction::time_delay::state::{KeyMap, StateCodec, StateId, StateView};
 use crate::abstraction::time_delay::{
-    CachedStep, InitialCondition, TimeDelayModel, TimeDelayStats, appended_entry,
+    CachedStep, InitialCondition, TimeDelayModel, TimeDelayStats, appended_entry, step_key,
 };
 use crate::error::{Error, Result};
 use crate::math::Rk4;
@@ -252,7 +252,11 @@ impl<'a> Builder<'a> {
     }
 
     pub(super) fn intern(&mut self, view: &StateView) -> Result<CellId> {
-        let key = self.codec.pack(view);
+        self.intern_key(self.codec.pack(view))
+    }
+
+    /// The id of the state with the packed `key`, interning it if new.
+    fn intern_key(&mut self, key: u128) -> Result<CellId> {
         if let Some(id) = self.index.get(&key) {
             return Ok(CellId(*id));
         }
@@ -269,19 +273,9 @@ impl<'a> Builder<'a> {
         Ok(CellId(id as u32))
     }
 
-    /// The step key of a state under a chosen input: (cell, applied input, oldest level) for the
-    /// sound rule, (every knot cell, input) for the paper's.
-    pub(super) fn step_view(&self, view: &StateView, input: InputId) -> StateView {
-        match self.rule {
-            Rule::Sound(_) => StateView {
-                newest: view.newest,
-                older: view.older.first().copied().into_iter().collect(),
-                pending: vec![view.applied(input)],
-            },
-            Rule::Paper(_) => {
-                StateView { newest: view.newest, older: view.older.clone(), pending: vec![input] }
-            }
-        }
+    /// The packed key of the period `view` takes under the chosen `input` ([`step_key`]).
+    fn step_key(&self, view: &StateView, input: InputId) -> u128 {
+        step_key(self.params.rule, &self.step_codec, view, input)
     }
 
     pub(super) fn run_step(&self, step: &StateView, rk4: &mut Rk4) -> Result<StepResult> {
@@ -305,7 +299,7 @@ impl<'a> Builder<'a> {
         for s in range {
             let view = self.codec.unpack(self.keys[s]);
             for u in 0..n_inputs {
-                let key = self.step_codec.pack(&self.step_view(&view, InputId(u)));
+                let key = self.step_key(&view, InputId(u));
                 if !self.steps.contains_key(&key) {
                     missing.push(key);
                 }
@@ -357,9 +351,9 @@ impl<'a> Builder<'a> {
         let view = self.codec.unpack(self.keys[s]);
         let over = self.over;
         let partition = over.partition();
-        let mut succ = Vec::new();
+        let (mut cells, mut keys, mut succ) = (Vec::new(), Vec::new(), Vec::new());
         for u in over.inputs().input_ids() {
-            let key = self.step_codec.pack(&self.step_view(&view, u));
+            let key = self.step_key(&view, u);
             let step = &self.steps[&key];
             let range = match over.successors(&step.reach) {
                 Successors::Cells(range) if step.admissible => range,
@@ -370,17 +364,19 @@ impl<'a> Builder<'a> {
                 }
             };
             let nominal_cell = partition.cell_of(&step.reach.centre());
-            let mut cells = Vec::new();
+            cells.clear();
             partition.for_each_in_range(&range, |c| cells.push(c));
-            let entries: Vec<Option<u32>> = cells
-                .iter()
-                .map(|c| appended_entry(self.params.rule, self.cell_levels.as_deref(), &view, step, *c))
-                .collect();
+            keys.clear();
+            keys.extend(cells.iter().map(|c| {
+                let new_entry =
+                    appended_entry(self.params.rule, self.cell_levels.as_deref(), &view, step, *c);
+                self.codec.pack_shifted(&view, *c, new_entry, u)
+            }));
             succ.clear();
             let mut nominal = None;
-            for (c, new_entry) in cells.into_iter().zip(entries) {
-                let id = self.intern(&view.shifted(c, new_entry, u))?;
-                if Some(c) == nominal_cell {
+            for (c, key) in cells.iter().zip(&keys) {
+                let id = self.intern_key(*key)?;
+                if Some(*c) == nominal_cell {
                     nominal = Some(id);
                 }
                 succ.push(id);

@@ -47,7 +47,7 @@ pub(super) fn build_dense(b: &mut Builder<'_>, initial: &StateView) -> Result<St
     let transitions = per_context * n_contexts as u64;
     check_budget(b, n_states as u64, transitions)?;
     fill_states(b, n_cells, n_contexts);
-    fill_transitions(b, &posts, n_contexts)?;
+    fill_transitions(b, &posts, n_contexts, transitions as usize)?;
     let ctx = initial.pending.iter().fold(0usize, |acc, u| acc * n_inputs + u.index());
     Ok(StateId((initial.newest.index() * n_contexts + ctx) as u32))
 }
@@ -148,12 +148,21 @@ fn fill_states(b: &mut Builder<'_>, n_cells: usize, n_contexts: usize) {
 
 /// The post lists of every (state, input): the posts of (c, applied) with each successor cell's
 /// id in the shifted context. Polls the stop request per cell (tens of millions of transitions
-/// are written here).
-fn fill_transitions(b: &mut Builder<'_>, posts: &[Posts], n_contexts: usize) -> Result<()> {
+/// are written here), into arrays allocated once at their final size.
+fn fill_transitions(
+    b: &mut Builder<'_>,
+    posts: &[Posts],
+    n_contexts: usize,
+    transitions: usize,
+) -> Result<()> {
     let n_inputs = b.over.inputs().n_inputs();
     let d = b.params.steps.n_pending;
     let oldest_weight = n_contexts / n_inputs.max(1);
     let n_cells = b.over.partition().n_cells();
+    let n_pairs = n_cells * n_contexts * n_inputs;
+    b.post.reserve_exact(transitions);
+    b.post_ptr.reserve_exact(n_pairs);
+    b.nominal.reserve_exact(n_pairs);
     for c in 0..n_cells {
         crate::interrupt::check(super::build::STAGE)?;
         for ctx in 0..n_contexts {

@@ -121,6 +121,18 @@ pub struct TimeDelayModel {
     stats: TimeDelayStats,
 }
 
+/// The packed key of the period a state takes under a chosen input: (cell, oldest level, applied
+/// input) for the sound rule, which sees no more (THEORY.md 9.5), and (every knot cell, input)
+/// for the paper's.
+fn step_key(rule: DelayRule, step_codec: &StateCodec, view: &StateView, input: InputId) -> u128 {
+    match rule {
+        DelayRule::Sound => {
+            step_codec.pack_parts(view.newest, &view.older[..view.older.len().min(1)], &[view.applied(input)])
+        }
+        DelayRule::PaperLiteral { .. } => step_codec.pack_parts(view.newest, &view.older, &[input]),
+    }
+}
+
 /// The entry a successor appends to the older entries when it lands in `cell` (THEORY.md 9.6):
 /// the new segment's level (per state), the cell's hull level (per cell), or the old newest
 /// cell (the paper's knots).
@@ -195,23 +207,9 @@ impl TimeDelayModel {
         &self.stats
     }
 
-    fn step_key(&self, view: &StateView, input: InputId) -> u128 {
-        let step = match self.rule {
-            DelayRule::Sound => StateView {
-                newest: view.newest,
-                older: view.older.first().copied().into_iter().collect(),
-                pending: vec![view.applied(input)],
-            },
-            DelayRule::PaperLiteral { .. } => {
-                StateView { newest: view.newest, older: view.older.clone(), pending: vec![input] }
-            }
-        };
-        self.step_codec.pack(&step)
-    }
-
     /// The period computed for a state under a chosen input (its box, tube and new level).
     pub fn step(&self, state: StateId, input: InputId) -> Option<&CachedStep> {
-        let key = self.step_key(&self.state(state), input);
+        let key = step_key(self.rule, &self.step_codec, &self.state(state), input);
         self.steps_cache.get(&key)
     }
 

@@ -5,6 +5,9 @@
 //! `x_j` over the reach tube). The paper's rule (eq. (17) as printed, UNSOUND, THEORY.md 7.11)
 //! sees every knot cell and the chosen input.
 
+use std::collections::HashMap;
+use std::sync::{Arc, PoisonError, RwLock};
+
 use nalgebra::DMatrix;
 
 use crate::abstraction::inputs::InputId;
@@ -102,7 +105,14 @@ pub struct SoundRule<'a> {
     lattice: LevelLattice,
     /// Per input, `L(u)`.
     growth_matrices: Vec<DMatrix<f64>>,
+    /// The growth maps computed so far, by applied input and the bits of the delayed term's
+    /// half-width: each costs two matrix exponentials, and a build asks for few distinct ones
+    /// (one per input and level) many times. At most [`GROWTH_CACHE_ENTRIES`].
+    growth_cache: RwLock<HashMap<(u32, u64), Arc<Growth>>>,
 }
+
+/// The most growth maps a [`SoundRule`] keeps (about 1 KB each); beyond, they are recomputed.
+const GROWTH_CACHE_ENTRIES: usize = 1 << 14;
 
 /// The delayed term's interval `alpha · [lo, hi]` as its midpoint and half-width.
 fn scaled_interval(gain: f64, (lo, hi): (f64, f64)) -> (f64, f64) {
@@ -128,7 +138,7 @@ impl<'a> SoundRule<'a> {
         }
         let growth_matrices =
             over.inputs().input_ids().map(|u| dynamics.growth_matrix(over.inputs().input(u))).collect();
-        Ok(SoundRule { over, steps, lattice, growth_matrices })
+        Ok(SoundRule { over, steps, lattice, growth_matrices, growth_cache: RwLock::default() })
     }
 
     /// The over-approximation it refines.
@@ -141,7 +151,24 @@ impl<'a> SoundRule<'a> {
         self.steps.component
     }
 
-    fn growth(&self, applied: InputId, half_width: f64) -> Growth {
+    /// The growth maps of `(applied, half_width)`, from the cache when computed before (the
+    /// same function of the same arguments, so bit for bit what [`SoundRule::compute_growth`]
+    /// returns).
+    fn growth(&self, applied: InputId, half_width: f64) -> Arc<Growth> {
+        let key = (applied.0, half_width.to_bits());
+        let cached = self.growth_cache.read().unwrap_or_else(PoisonError::into_inner).get(&key).cloned();
+        if let Some(growth) = cached {
+            return growth;
+        }
+        let growth = Arc::new(self.compute_growth(applied, half_width));
+        let mut cache = self.growth_cache.write().unwrap_or_else(PoisonError::into_inner);
+        if cache.len() < GROWTH_CACHE_ENTRIES {
+            cache.insert(key, Arc::clone(&growth));
+        }
+        growth
+    }
+
+    fn compute_growth(&self, applied: InputId, half_width: f64) -> Growth {
         let params = self.over.params();
         let mut w = params.disturbance.clone();
         w[self.steps.component] += half_width;
@@ -177,7 +204,7 @@ impl<'a> SoundRule<'a> {
         let r0 = self.over.initial_radius(&cell, &start);
         let path = self.nominal_path(cell.id, &start, applied, delayed_mid, rk4)?;
         let margin = params.integration_margin;
-        let end = path.last().unwrap_or(&start);
+        let end = &path[path.len() - start.len()..];
         let radius: Vec<f64> = growth.period.apply(&r0).into_iter().map(|r| r + margin).collect();
         let reach = BoxN::around(end, &radius);
         let tube = self.tube_range(&path, &r0, &growth, applied, interval)?;
@@ -186,8 +213,9 @@ impl<'a> SoundRule<'a> {
         Ok(StepResult { successors, reach, new_level, tube: Some(tube) })
     }
 
-    /// The nominal solution of `x' = f(x, u) + m e_j` at every substep end, from `start`
-    /// (`path[0]` is the start). With `m = 0` the end point equals the delay-free nominal.
+    /// The nominal solution of `x' = f(x, u) + m e_j` at every substep end, from `start`, as
+    /// consecutive points of `start.len()` coordinates (the first is the start). With `m = 0` the
+    /// end point equals the delay-free nominal.
     fn nominal_path(
         &self,
         cell: CellId,
@@ -195,7 +223,7 @@ impl<'a> SoundRule<'a> {
         applied: InputId,
         delayed_mid: f64,
         rk4: &mut Rk4,
-    ) -> Result<Vec<Vec<f64>>> {
+    ) -> Result<Vec<f64>> {
         let params = self.over.params();
         let dynamics = self.over.dynamics();
         let u = self.over.inputs().input(applied);
@@ -203,8 +231,8 @@ impl<'a> SoundRule<'a> {
         let n = params.nominal_substeps;
         let h = params.tau_secs / n as f64;
         let mut x = start.to_vec();
-        let mut path = Vec::with_capacity(n + 1);
-        path.push(x.clone());
+        let mut path = Vec::with_capacity((n + 1) * x.len());
+        path.extend_from_slice(&x);
         for k in 1..=n {
             rk4.integrate(
                 |x, dx| {
@@ -221,7 +249,7 @@ impl<'a> SoundRule<'a> {
                 let (x, u, t_secs) = (start.to_vec(), u.to_vec(), k as f64 * h);
                 return Err(Error::NonFinite { file: None, cell: Some(u64::from(cell.0)), x, u, t_secs });
             }
-            path.push(x.clone());
+            path.extend_from_slice(&x);
         }
         Ok(path)
     }
@@ -231,7 +259,7 @@ impl<'a> SoundRule<'a> {
     /// `H + δ` that provably contains the tube (first-exit argument: `h B(H + δ) < δ`).
     fn tube_range(
         &self,
-        path: &[Vec<f64>],
+        path: &[f64],
         r0: &[f64],
         growth: &Growth,
         applied: InputId,
@@ -242,10 +270,11 @@ impl<'a> SoundRule<'a> {
         let j = self.steps.component;
         let margin = params.integration_margin;
         let mut hull = BoxN::new(vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
-        let mut r = r0.to_vec();
-        for (i, x) in path.iter().enumerate() {
+        let (mut r, mut next) = (r0.to_vec(), vec![0.0; n]);
+        for (i, x) in path.chunks_exact(n).enumerate() {
             if i > 0 {
-                r = growth.substep.apply(&r);
+                growth.substep.apply_into(&r, &mut next);
+                std::mem::swap(&mut r, &mut next);
             }
             for k in 0..n {
                 hull.lo[k] = hull.lo[k].min(x[k] - r[k] - margin);
@@ -271,17 +300,20 @@ impl<'a> SoundRule<'a> {
         // Iterate delta <- 2 h B(H + delta) until h B(H + delta) < delta: the components are
         // coupled (x1' = x2), so delta grows to a fixed point in a few rounds for small h.
         let mut delta = vec![0.0; n];
+        let mut widened = hull.clone();
         for _ in 0..32 {
-            let widened = BoxN::new(
-                hull.lo.iter().zip(&delta).map(|(l, d)| l - d).collect(),
-                hull.hi.iter().zip(&delta).map(|(u, d)| u + d).collect(),
-            );
+            for (k, d) in delta.iter().enumerate() {
+                widened.lo[k] = hull.lo[k] - d;
+                widened.hi[k] = hull.hi[k] + d;
+            }
             let b = bound(&widened).ok_or_else(no_enclosure)?;
             if b.iter().zip(&delta).all(|(b, d)| h * b < *d || *b == 0.0) {
                 let spread = 0.5 * h * b[j];
                 return Ok((hull.lo[j] - spread, hull.hi[j] + spread));
             }
-            delta = b.iter().map(|b| 2.0 * h * b).collect();
+            for (d, b) in delta.iter_mut().zip(&b) {
+                *d = 2.0 * h * b;
+            }
         }
         Err(no_enclosure())
     }
@@ -436,6 +468,30 @@ mod tests {
         let (lo_b, hi_b) = b.tube.expect("tube");
         assert!(lo_b < lo || hi_b > hi);
         assert!(b.reach.hi[1] - b.reach.lo[1] > a.reach.hi[1] - a.reach.lo[1]);
+    }
+
+    /// A period computed with the growth maps from the cache equals one computed by a rule
+    /// whose cache is empty, whatever was cached before (other inputs, other levels).
+    #[test]
+    fn cached_growth_maps_give_the_periods_of_fresh_ones() {
+        let (p, inputs, params) = paper_world();
+        let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("over");
+        let lattice = LevelLattice::new(0.1).expect("lattice");
+        let warm = SoundRule::new(&over, steps(1, 0.5), lattice).expect("rule");
+        let mut rk4 = Rk4::new(2);
+        let levels = [(0.0, 0.1), (-0.9, 0.9), (-0.3, 0.5), (0.2, 0.3)]
+            .map(|(lo, hi)| lattice.round_outward(lo, hi).expect("level"));
+        for (c, u, level) in
+            [(12u32, 0u32, 0usize), (12, 24, 0), (17, 24, 1), (12, 0, 1), (0, 12, 2), (17, 0, 3)]
+        {
+            let fresh = SoundRule::new(&over, steps(1, 0.5), lattice).expect("rule");
+            let (cell, input, level) = (CellId(c), InputId(u), Some(levels[level]));
+            let expected = fresh.step(cell, input, level, &mut rk4).expect("step");
+            for _ in 0..2 {
+                assert_eq!(warm.step(cell, input, level, &mut rk4).expect("step"), expected, "{c} {u}");
+            }
+        }
+        assert_eq!(warm.growth_cache.read().expect("not poisoned").len(), 6);
     }
 
     /// Theta = 0: alpha x2(t) lowers the damping to l - alpha, exactly.

@@ -116,15 +116,45 @@ impl StateCodec {
 
     /// Packs a state (entries below [`entry_limit`](Self::entry_limit)).
     pub fn pack(&self, state: &StateView) -> u128 {
-        let mut key = u128::from(state.newest.0);
+        self.pack_parts(state.newest, &state.older, &state.pending)
+    }
+
+    /// Packs the state `(newest, older, pending)` given by its parts.
+    pub fn pack_parts(&self, newest: CellId, older: &[u32], pending: &[InputId]) -> u128 {
+        let mut key = u128::from(newest.0);
         let mut shift = self.cell_bits;
-        for e in &state.older {
+        for e in older {
             key |= u128::from(*e) << shift;
             shift += self.entry_bits;
         }
-        for u in &state.pending {
+        for u in pending {
             key |= u128::from(u.0) << shift;
             shift += self.input_bits;
+        }
+        key
+    }
+
+    /// The key of `state.shifted(cell, new_entry, input)` ([`StateView::shifted`]), packed
+    /// without building the shifted state (the build packs one per transition).
+    pub fn pack_shifted(
+        &self,
+        state: &StateView,
+        cell: CellId,
+        new_entry: Option<u32>,
+        input: InputId,
+    ) -> u128 {
+        let mut key = u128::from(cell.0);
+        let mut shift = self.cell_bits;
+        let kept_older = &state.older[usize::from(new_entry.is_some()).min(state.older.len())..];
+        for e in kept_older.iter().chain(new_entry.as_ref()) {
+            key |= u128::from(*e) << shift;
+            shift += self.entry_bits;
+        }
+        if let Some((_, kept_pending)) = state.pending.split_first() {
+            for u in kept_pending.iter().chain(std::iter::once(&input)) {
+                key |= u128::from(u.0) << shift;
+                shift += self.input_bits;
+            }
         }
         key
     }
@@ -201,5 +231,22 @@ mod tests {
         let free = StateView { newest: CellId(1), older: vec![], pending: vec![] };
         assert_eq!(free.applied(InputId(3)), InputId(3));
         assert_eq!(free.shifted(CellId(2), None, InputId(3)).older, Vec::<u32>::new());
+    }
+
+    /// Packing a shifted state directly gives the key of the shifted state, with and without an
+    /// appended entry, pending inputs and older entries.
+    #[test]
+    fn packing_a_shift_equals_packing_the_shifted_state() {
+        let codec = StateCodec::new(100, 3, 64, 2, 10).expect("fits");
+        let with_both =
+            StateView { newest: CellId(4), older: vec![1, 2, 3], pending: vec![InputId(7), InputId(8)] };
+        let (c, u) = (CellId(99), InputId(9));
+        for entry in [None, Some(0), Some(63)] {
+            let expected = codec.pack(&with_both.shifted(c, entry, u));
+            assert_eq!(codec.pack_shifted(&with_both, c, entry, u), expected, "{entry:?}");
+        }
+        let free_codec = StateCodec::new(100, 0, 1, 0, 10).expect("fits");
+        let free = StateView { newest: CellId(4), older: vec![], pending: vec![] };
+        assert_eq!(free_codec.pack_shifted(&free, c, None, u), free_codec.pack(&free.shifted(c, None, u)));
     }
 }
