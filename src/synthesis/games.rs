@@ -154,6 +154,31 @@ pub fn safe_inputs_where<'a>(
     abstraction.admissible_inputs(cell).filter(move |u| abstraction.post(cell, *u).iter().all(&winning))
 }
 
+/// The cells a worklist game no longer updates (avoided, or with a value), one bit each: the test
+/// made for every transition reads 128 KB per million cells, which stays in cache, rather than the
+/// values (8 bytes per cell) and the avoid set.
+struct Settled(Vec<u64>);
+
+impl Settled {
+    fn new(avoid: &[bool], value: &[Option<u32>]) -> Self {
+        let mut bits = vec![0u64; avoid.len().div_ceil(64)];
+        for (c, (a, v)) in avoid.iter().zip(value).enumerate() {
+            bits[c / 64] |= u64::from(*a || v.is_some()) << (c % 64);
+        }
+        Settled(bits)
+    }
+
+    #[inline(always)]
+    fn contains(&self, cell: usize) -> bool {
+        self.0[cell / 64] >> (cell % 64) & 1 == 1
+    }
+
+    #[inline(always)]
+    fn insert(&mut self, cell: usize) {
+        self.0[cell / 64] |= 1 << (cell % 64);
+    }
+}
+
 /// Value 0 on the targets outside `avoid`, and the worklist holding them.
 fn seed(target: &[bool], avoid: &[bool]) -> (Vec<Option<u32>>, VecDeque<CellId>) {
     let mut value = vec![None; target.len()];
@@ -175,6 +200,7 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Resu
     let n_cells = abstraction.n_cells();
     let n_inputs = abstraction.n_inputs();
     let (mut value, mut queue) = seed(target, avoid);
+    let mut settled = Settled::new(avoid, &value);
     let mut remaining: Vec<u32> = Vec::with_capacity(n_cells * n_inputs);
     for c in 0..n_cells as u32 {
         for u in 0..n_inputs as u32 {
@@ -189,13 +215,14 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Resu
         let v = value[succ.index()].unwrap_or(0);
         for (cell, input) in abstraction.pre(succ) {
             let c = cell.index();
-            if avoid[c] || value[c].is_some() {
+            if settled.contains(c) {
                 continue;
             }
             let pair = c * n_inputs + input.index();
             remaining[pair] -= 1;
             if remaining[pair] == 0 {
                 value[c] = Some(v + 1);
+                settled.insert(c);
                 queue.push_back(cell);
             }
         }
@@ -208,13 +235,15 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Resu
 /// plan on a nondeterministic abstraction, NOT a guarantee.
 pub fn plan_distance(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Result<Vec<Option<u32>>> {
     let (mut value, mut queue) = seed(target, avoid);
+    let mut settled = Settled::new(avoid, &value);
     while let Some(succ) = queue.pop_front() {
         crate::interrupt::check(STAGE)?;
         let v = value[succ.index()].unwrap_or(0);
         for (cell, _) in abstraction.pre(succ) {
             let c = cell.index();
-            if !avoid[c] && value[c].is_none() {
+            if !settled.contains(c) {
                 value[c] = Some(v + 1);
+                settled.insert(c);
                 queue.push_back(cell);
             }
         }
@@ -342,6 +371,60 @@ mod tests {
                     "{n_inputs} inputs, cell {c:?}"
                 );
             }
+        }
+    }
+
+    /// A pair's value from the cells' values: its worst or its best successor's.
+    type PairValue<'a> = dyn Fn(&[Option<u32>], CellId, InputId) -> Option<u32> + 'a;
+
+    /// The worklist games equal value iteration from infinity (Bellman's equation of each game,
+    /// applied until nothing changes) on random games of 1 to 150 cells (so the settled bits span
+    /// several words), with self-loops, inadmissible pairs and random targets and avoid sets.
+    #[test]
+    fn worklist_games_equal_value_iteration() {
+        let mut rng = crate::math::SplitMix64::new(12);
+        for round in 0..200 {
+            let (n_cells, n_inputs) =
+                (1 + (rng.next_u64() % 150) as usize, 1 + (rng.next_u64() % 4) as usize);
+            let mut transitions = Vec::new();
+            for c in 0..n_cells as u32 {
+                for u in 0..n_inputs as u32 {
+                    if !rng.next_u64().is_multiple_of(5) {
+                        let succs =
+                            (0..1 + rng.next_u64() % 3).map(|_| (rng.next_u64() % n_cells as u64) as u32);
+                        transitions.push((c, u, succs.collect()));
+                    }
+                }
+            }
+            let g = Abstraction::from_transitions(n_cells, n_inputs, &transitions).expect("valid");
+            let target: Vec<bool> = (0..n_cells).map(|_| rng.next_u64().is_multiple_of(6)).collect();
+            let avoid: Vec<bool> = (0..n_cells).map(|_| rng.next_u64().is_multiple_of(7)).collect();
+            let iterate = |pair_value: &PairValue<'_>| {
+                let mut v: Vec<Option<u32>> =
+                    (0..n_cells).map(|c| (target[c] && !avoid[c]).then_some(0)).collect();
+                loop {
+                    let next: Vec<Option<u32>> = (0..n_cells)
+                        .map(|c| {
+                            let cell = CellId(c as u32);
+                            let best =
+                                (0..n_inputs as u32).filter_map(|u| pair_value(&v, cell, InputId(u))).min();
+                            if avoid[c] {
+                                None
+                            } else {
+                                [v[c], best.map(|b| b + 1)].into_iter().flatten().min()
+                            }
+                        })
+                        .collect();
+                    if next == v {
+                        return v;
+                    }
+                    v = next;
+                }
+            };
+            let sound = iterate(&|v, c, u| worst_case(&g, |s| v[s], c, u));
+            let plan = iterate(&|v, c, u| best_case(&g, |s| v[s], c, u));
+            assert_eq!(reach(&g, &target, &avoid).expect("not interrupted"), sound, "round {round}");
+            assert_eq!(plan_distance(&g, &target, &avoid).expect("not interrupted"), plan, "round {round}");
         }
     }
 
