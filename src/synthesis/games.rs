@@ -342,6 +342,26 @@ mod tests {
         assert_eq!(safe_inputs(&g, &w, CellId(2)), vec![InputId(1)]);
     }
 
+    /// A random game: one pair in `inadmissible_one_in` has no successor, the others 1 to 3
+    /// random ones (self-loops included).
+    fn random_game(
+        rng: &mut crate::math::SplitMix64,
+        n_cells: usize,
+        n_inputs: usize,
+        inadmissible_one_in: u64,
+    ) -> Abstraction {
+        let mut transitions = Vec::new();
+        for c in 0..n_cells as u32 {
+            for u in 0..n_inputs as u32 {
+                if !rng.next_u64().is_multiple_of(inadmissible_one_in) {
+                    let succs = (0..1 + rng.next_u64() % 3).map(|_| (rng.next_u64() % n_cells as u64) as u32);
+                    transitions.push((c, u, succs.collect()));
+                }
+            }
+        }
+        Abstraction::from_transitions(n_cells, n_inputs, &transitions).expect("valid")
+    }
+
     /// Both representations of the candidates give the same fixed point, on random games with
     /// 1 to 70 inputs (so every width of bits and the counts).
     #[test]
@@ -349,17 +369,7 @@ mod tests {
         let mut rng = crate::math::SplitMix64::new(5);
         for n_inputs in (1..=70).step_by(3).chain([8, 9, 16, 17, 32, 33, 64, 65]) {
             let n_cells = 40;
-            let mut transitions = Vec::new();
-            for c in 0..n_cells as u32 {
-                for u in 0..n_inputs as u32 {
-                    if !rng.next_u64().is_multiple_of(4) {
-                        let succs =
-                            (0..1 + rng.next_u64() % 3).map(|_| (rng.next_u64() % n_cells as u64) as u32);
-                        transitions.push((c, u, succs.collect()));
-                    }
-                }
-            }
-            let g = Abstraction::from_transitions(n_cells, n_inputs, &transitions).expect("valid");
+            let g = random_game(&mut rng, n_cells, n_inputs, 4);
             let safe: Vec<bool> = (0..n_cells).map(|_| !rng.next_u64().is_multiple_of(8)).collect();
             let counts = safety_by_counts(&g, &safe).expect("not interrupted");
             let bits = safety(&g, &safe).expect("not interrupted");
@@ -386,17 +396,7 @@ mod tests {
         for round in 0..200 {
             let (n_cells, n_inputs) =
                 (1 + (rng.next_u64() % 150) as usize, 1 + (rng.next_u64() % 4) as usize);
-            let mut transitions = Vec::new();
-            for c in 0..n_cells as u32 {
-                for u in 0..n_inputs as u32 {
-                    if !rng.next_u64().is_multiple_of(5) {
-                        let succs =
-                            (0..1 + rng.next_u64() % 3).map(|_| (rng.next_u64() % n_cells as u64) as u32);
-                        transitions.push((c, u, succs.collect()));
-                    }
-                }
-            }
-            let g = Abstraction::from_transitions(n_cells, n_inputs, &transitions).expect("valid");
+            let g = random_game(&mut rng, n_cells, n_inputs, 5);
             let target: Vec<bool> = (0..n_cells).map(|_| rng.next_u64().is_multiple_of(6)).collect();
             let avoid: Vec<bool> = (0..n_cells).map(|_| rng.next_u64().is_multiple_of(7)).collect();
             let iterate = |pair_value: &PairValue<'_>| {
