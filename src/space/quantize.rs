@@ -725,6 +725,30 @@ mod properties {
             prop_assert_eq!(partition_point_from(&slice, guess, |x| *x <= z), slice.partition_point(|x| *x <= z));
         }
 
+        /// The cells meeting a closed interval are those a scan of every cell finds, also when
+        /// the interval's ends lie exactly on boundaries (the successor boxes of every build).
+        #[test]
+        fn cells_meeting_is_a_scan_of_the_cells(
+            q in any_quantizer(),
+            set in any_cell_set(),
+            (t, w) in (-0.2f64..1.2, 0.0f64..0.6),
+            on_boundary in any::<bool>(),
+        ) {
+            if let Ok(axis) = q.axis(-1.0, 2.0, set) {
+                let b = axis.boundaries();
+                let (a, width) = (b[0], b[b.len() - 1] - b[0]);
+                let (mut lo, mut hi) = (a + t * width, a + (t + w) * width);
+                if on_boundary {
+                    // Endpoints exactly on boundaries: the closed intervals meet there.
+                    lo = b[((t.clamp(0.0, 1.0)) * (b.len() - 1) as f64) as usize];
+                    hi = b[((t + w).clamp(0.0, 1.0) * (b.len() - 1) as f64) as usize].max(lo);
+                }
+                let meets: Vec<usize> = (0..axis.n_cells()).filter(|j| b[*j] <= hi && lo <= b[j + 1]).collect();
+                let expected = meets.first().map(|f| (*f, meets[meets.len() - 1]));
+                prop_assert_eq!(axis.cells_meeting(lo, hi), expected, "[{}, {}]", lo, hi);
+            }
+        }
+
         /// Lookup is consistent with the closed cell bounds and with the quantizer's own formula.
         #[test]
         fn lookup_agrees_with_bounds_and_formula(q in any_quantizer(), t in 0.0f64..1.0, set in any_cell_set()) {
