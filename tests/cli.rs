@@ -263,6 +263,8 @@ fn scots_benchmarks_reproduce_scots_counts() {
     assert_eq!(vehicle["winning_cells"], 48_158);
     assert_eq!(vehicle["winning_cells_outside_target"], 48_018);
     assert!(vehicle["equal_to_scots"].as_object().expect("flags").values().all(|v| v == true), "{vehicle}");
+    // On one thread there is no second run to compare with.
+    assert!(vehicle["one_thread"].is_null() && vehicle["speedup"].is_null(), "{vehicle}");
     let invariant = row("scots-vehicle", "scots-invariant");
     for key in ["transitions", "winning_cells", "winning_cells_outside_target"] {
         assert_eq!(invariant[key], vehicle[key], "{key}");

@@ -111,13 +111,35 @@ impl EqualToScots {
     }
 }
 
-/// Build and synthesis seconds of one run.
+/// Build, synthesis and cost-floor seconds of one run.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Timing {
     /// Abstraction seconds.
     pub build_secs: f64,
     /// Synthesis seconds.
     pub synth_secs: f64,
+    /// [`floor_secs`] on the same threads.
+    pub floor_secs: f64,
+}
+
+/// How much faster a row ran on all its threads than on one.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Speedup {
+    /// One-thread build seconds over all-thread build seconds.
+    pub build: f64,
+    /// The same for the cost floor: integrations that share nothing, so the most any build can
+    /// gain from the machine's cores as they are at the time (a busy core gives less than one).
+    pub floor: f64,
+}
+
+impl Speedup {
+    /// The speed-ups from the one-thread timing to the all-thread build and floor seconds.
+    fn new(one: &Timing, build_secs: f64, floor_secs: f64) -> Speedup {
+        Speedup {
+            build: one.build_secs / build_secs.max(1e-12),
+            floor: one.floor_secs / floor_secs.max(1e-12),
+        }
+    }
 }
 
 /// One benchmark built one way.
@@ -151,6 +173,8 @@ pub struct BenchRow {
     pub threads: usize,
     /// The same run on one thread, when `threads` > 1.
     pub one_thread: Option<Timing>,
+    /// From one thread to `threads`, when `threads` > 1.
+    pub speedup: Option<Speedup>,
     /// Transitions stored per second of build.
     pub transitions_per_sec: f64,
     /// Seconds of the nominal integrations and growth bounds alone, storing nothing (on
@@ -266,6 +290,7 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<Ben
         synth_secs: synthesis.synth_secs,
         threads: a.threads,
         one_thread,
+        speedup: one_thread.as_ref().map(|one| Speedup::new(one, a.build_secs, floor_secs)),
         transitions_per_sec: a.transitions as f64 / a.build_secs.max(1e-12),
         floor_secs,
         overhead: a.build_secs / floor_secs.max(1e-12),
@@ -284,14 +309,18 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<Ben
     })
 }
 
-/// Build and synthesis seconds in a one-thread pool.
+/// Build, synthesis and floor seconds in a one-thread pool.
 fn one_thread_timing(world: &World) -> Result<Timing> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .map_err(|e| Error::invalid("threads", e.to_string()))?;
-    let s = pool.install(|| synthesize(world))?;
-    Ok(Timing { build_secs: s.abstraction().stats().build_secs, synth_secs: s.controller.stats().synth_secs })
+    pool.install(|| {
+        let s = synthesize(world)?;
+        let (build_secs, synth_secs) = (s.abstraction().stats().build_secs, s.controller.stats().synth_secs);
+        drop(s);
+        Ok(Timing { build_secs, synth_secs, floor_secs: floor_secs(world)? })
+    })
 }
 
 /// Runs every variant of every benchmark.
@@ -313,4 +342,21 @@ pub fn bench() -> Result<Vec<BenchRow>> {
         }
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A one-thread timing carries the floor of the same world, and a speed-up divides the
+    /// one-thread seconds by the all-thread ones.
+    #[test]
+    fn one_thread_timing_measures_the_floor_too() {
+        let text = include_str!("../../worlds/paper-delay-free.toml");
+        let world = World::parse(text, Path::new("worlds/paper-delay-free.toml")).expect("world");
+        let one = one_thread_timing(&world).expect("timing");
+        assert!(one.build_secs > 0.0 && one.floor_secs > 0.0, "{one:?}");
+        let s = Speedup::new(&Timing { build_secs: 3.0, synth_secs: 9.0, floor_secs: 2.0 }, 1.5, 0.5);
+        assert_eq!((s.build, s.floor), (2.0, 4.0));
+    }
 }
