@@ -127,8 +127,9 @@ pub struct Timing {
 pub struct Speedup {
     /// One-thread build seconds over all-thread build seconds.
     pub build: f64,
-    /// The same for the cost floor: integrations that share nothing, so the most any build can
-    /// gain from the machine's cores as they are at the time (a busy core gives less than one).
+    /// The same for the cost floor: integrations that share nothing, so what the machine's cores
+    /// gave at the time (a busy core gives less than one), the reference for `build`. The two are
+    /// measured a few seconds apart, so noise can put `build` above it.
     pub floor: f64,
 }
 
