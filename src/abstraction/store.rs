@@ -766,13 +766,12 @@ impl Abstraction {
     }
 
     /// Calls `f(admissible)` for every pair `cell * n_inputs + input` in that order: one linear
-    /// pass over the store that allocates nothing (the start of the safety game above 64
-    /// inputs).
+    /// pass over the store that allocates nothing (the start of the safety game).
     pub fn for_each_admissibility(&self, mut f: impl FnMut(bool)) {
         match &self.posts {
             Posts::Lists { ptr, .. } => ptr.windows(2).for_each(|w| f(w[1] > w[0])),
             Posts::Boxes { extents, strides, .. } => {
-                extents.chunks_exact(strides.len()).for_each(|e| f(e[0] != 0))
+                extents.iter().step_by(strides.len()).for_each(|e| f(*e != 0))
             }
         }
     }
@@ -962,6 +961,29 @@ mod tests {
                 assert!(counted.self_loops > 0 && counted.transitions > counted.admissible_pairs, "{path}");
                 assert_eq!(matches!(a.posts, Posts::Boxes { .. }), path.contains("arm"), "{path}");
             }
+        }
+    }
+
+    /// The linear pass over admissibility visits every pair once, in pair order, and agrees
+    /// with the per-pair query, on a box store and a list store.
+    #[test]
+    fn admissibility_pass_equals_the_per_pair_query() {
+        let worlds = [
+            ("worlds/arm-log-fine.toml", include_str!("../../worlds/arm-log-fine.toml")),
+            ("worlds/paper-zoom.toml", include_str!("../../worlds/paper-zoom.toml")),
+        ];
+        for (path, text) in worlds {
+            let world = crate::world::World::parse(text, std::path::Path::new(path)).expect("shipped world");
+            let over = crate::job::synthesize::overapproximation(&world).expect("valid");
+            let a = Abstraction::build(&over).expect("builds");
+            let mut passed = Vec::new();
+            a.for_each_admissibility(|admissible| passed.push(admissible));
+            let queried: Vec<bool> = (0..a.n_cells() as u32)
+                .flat_map(|c| (0..a.n_inputs() as u32).map(move |u| (c, u)))
+                .map(|(c, u)| a.is_admissible(CellId(c), InputId(u)))
+                .collect();
+            assert_eq!(passed, queried, "{path}");
+            assert!(passed.contains(&true) && passed.contains(&false), "{path}: both kinds of pair");
         }
     }
 

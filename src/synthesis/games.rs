@@ -34,7 +34,8 @@ pub fn safety(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
 
 /// The inputs of one cell as the bits of an unsigned integer, input `k` at bit `k`.
 trait InputBits: Copy + Eq + Default {
-    fn with(self, input: usize) -> Self;
+    /// `self` with bit `input` set if `on`, without a branch.
+    fn with_if(self, input: usize, on: bool) -> Self;
     fn without(self, input: usize) -> Self;
     fn has(self, input: usize) -> bool;
 }
@@ -43,8 +44,8 @@ macro_rules! input_bits {
     ($($t:ty),*) => {$(
         impl InputBits for $t {
             #[inline(always)]
-            fn with(self, input: usize) -> Self {
-                self | (1 << input)
+            fn with_if(self, input: usize, on: bool) -> Self {
+                self | (<$t>::from(on) << input)
             }
             #[inline(always)]
             fn without(self, input: usize) -> Self {
@@ -64,13 +65,17 @@ fn safety_by_bits<B: InputBits>(abstraction: &Abstraction, safe: &[bool]) -> Res
     let (n_cells, n_inputs) = (abstraction.n_cells(), abstraction.n_inputs());
     let none = B::default();
     let mut candidates = vec![none; n_cells];
-    for (cell, bits) in candidates.iter_mut().enumerate().filter(|(cell, _)| safe[*cell]) {
-        for input in 0..n_inputs {
-            if abstraction.is_admissible(CellId(cell as u32), InputId(input as u32)) {
-                *bits = bits.with(input);
-            }
+    // One linear pass over the pairs in the store's order, each cell's bits gathered in a
+    // register and stored once.
+    let (mut cell, mut input, mut bits) = (0usize, 0usize, none);
+    abstraction.for_each_admissibility(|admissible| {
+        bits = bits.with_if(input, admissible);
+        input += 1;
+        if input == n_inputs {
+            candidates[cell] = if safe[cell] { bits } else { none };
+            (cell, input, bits) = (cell + 1, 0, none);
         }
-    }
+    });
     let losing = (0..n_cells as u32).filter(|c| candidates[*c as usize] == none).map(CellId).collect();
     propagate_losing(abstraction, losing, |cell, input| {
         let bits = &mut candidates[cell.index()];
