@@ -348,6 +348,9 @@ pub struct AbstractionStats {
     pub self_loops: usize,
     /// Wall-clock seconds of the build.
     pub build_secs: f64,
+    /// The part of `build_secs` that encodes the pre lists ([`PreLists::encode`]); the rest
+    /// integrates and stores the posts.
+    pub pre_lists_secs: f64,
     /// Worker threads used.
     pub threads: usize,
     /// Pairs (cell, input) processed per second.
@@ -712,8 +715,10 @@ impl Abstraction {
         nominal: Vec<u32>,
         counts: Option<RelationCounts>,
     ) -> Self {
+        let encoding = Instant::now();
         let slabs = posts.slabs(n_cells);
         let pre = PreLists::encode(n_cells, &SlabbedPosts::new(&posts, &slabs), &slabs);
+        let pre_lists_secs = encoding.elapsed().as_secs_f64();
         let RelationCounts { transitions, admissible_pairs, self_loops } =
             counts.unwrap_or_else(|| posts.count(n_inputs));
         let store_bytes = posts.bytes() + pre.bytes() + nominal.len() * size_of::<u32>();
@@ -724,6 +729,7 @@ impl Abstraction {
             admissible_pairs,
             self_loops,
             build_secs: 0.0,
+            pre_lists_secs,
             threads: rayon::current_num_threads(),
             pairs_per_sec: 0.0,
             store_bytes,

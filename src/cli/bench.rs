@@ -21,7 +21,7 @@ pub fn run(as_json: bool) -> Outcome {
         return Ok(ExitCode::SUCCESS);
     }
     println!(
-        "{:<14} {:<15} {:>8} {:>6} {:>11} {:>8} {:>8} {:>8} {:>7} {:>12} {:>8} {:>8} {:>11} {:>5} {:>8}",
+        "{:<14} {:<15} {:>8} {:>6} {:>11} {:>8} {:>8} {:>8} {:>7} {:>12} {:>8} {:>8} {:>8} {:>11} {:>5} {:>8}",
         "benchmark",
         "variant",
         "cells",
@@ -33,6 +33,7 @@ pub fn run(as_json: bool) -> Outcome {
         "threads",
         "1 thread s",
         "floor s",
+        "pre s",
         "overhead",
         "speed-up",
         "B/tr",
@@ -45,7 +46,7 @@ pub fn run(as_json: bool) -> Outcome {
         "variant: scots = the world's integration_margin, SCOTS's 2 z (it does not cover RK4's own error); scots-invariant = the same, integrated once per class of cells that differ only in the system's invariant coordinates; sound = {SOUND_MARGIN:e}, the default margin. The vehicle's variants skip the obstacle cells, as SCOTS's example does."
     );
     println!(
-        "winning: outside the target, as SCOTS's get_size() counts (a reach game's target cells are winning too); 1 thread s: build + synthesis on one thread; floor s: the nominal integrations and growth bounds alone; overhead: build / floor; speed-up: build on one thread / build on all, and the same for the floor (what the cores gave at the time: a busy core gives less than one); B/tr: store bytes per transition"
+        "winning: outside the target, as SCOTS's get_size() counts (a reach game's target cells are winning too); 1 thread s: build + synthesis on one thread; floor s: the nominal integrations and growth bounds alone; pre s: the part of build s that encodes the pre lists (the rest integrates and stores the posts); overhead: build / floor; speed-up: build on one thread / build on all, and the same for the floor (what the cores gave at the time: a busy core gives less than one); B/tr: store bytes per transition"
     );
     println!(
         "SCOTS v0.2 rows are reference figures from BENCHMARKS.md, not measured here: ../shared/tools/scots-side-by-side.sh measures both in one sitting"
@@ -66,7 +67,7 @@ fn print_row(r: &BenchRow) {
     let peak = r.peak_resident_bytes.map_or("-".to_string(), |b| format!("{:.0}", b as f64 / 1e6));
     let speedup = r.speedup.map_or("-".to_string(), |s| format!("{:.2}/{:.2}", s.build, s.floor));
     println!(
-        "{:<14} {:<15} {:>8} {:>6} {:>11} {:>8} {:>8.3} {:>8.4} {:>7} {:>12} {:>8.3} {:>8.2} {:>11} {:>5.2} {:>8}",
+        "{:<14} {:<15} {:>8} {:>6} {:>11} {:>8} {:>8.3} {:>8.4} {:>7} {:>12} {:>8.3} {:>8.3} {:>8.2} {:>11} {:>5.2} {:>8}",
         r.benchmark,
         r.variant,
         r.cells,
@@ -78,6 +79,7 @@ fn print_row(r: &BenchRow) {
         r.threads,
         one,
         r.floor_secs,
+        r.pre_lists_secs,
         r.overhead,
         speedup,
         r.store_bytes_per_transition,
