@@ -8,7 +8,9 @@ use std::time::Instant;
 use crate::abstraction::{Abstraction, InputId, InputSet};
 use crate::error::{Error, Result};
 use crate::space::grid::CellId;
-use crate::synthesis::games::{best_case, plan_distance, reach, safe_inputs_where, safety, worst_case};
+use crate::synthesis::games::{
+    best_case, plan_distance, reach, safe_inputs_where, safety_outside, worst_case,
+};
 use crate::synthesis::spec::{AbstractSpec, CellMask, count};
 
 /// How the controller was obtained.
@@ -223,8 +225,7 @@ impl Controller {
         let start = Instant::now();
         let n_cells = abstraction.n_cells();
         if spec.safety {
-            let safe: CellMask = spec.avoid.iter().map(|a| !a).collect();
-            let winning = safety(abstraction, &safe)?;
+            let winning = safety_outside(abstraction, &spec.avoid)?;
             let stage =
                 Stage { label: "safe".into(), target: vec![false; n_cells], value: Values::Winning(winning) };
             return Ok(Controller {

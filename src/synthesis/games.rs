@@ -23,12 +23,23 @@ const STAGE: &str = "synthesis";
 /// inputs the candidates are the bits of one integer per cell, the narrowest that holds them
 /// (DC-DC's 2 inputs: one byte per cell); above, a flag per pair and a count per cell.
 pub fn safety(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
+    safety_where(abstraction, |cell| safe[cell])
+}
+
+/// [`safety`] with Z the cells outside `avoid` (a specification's), without forming Z: a mask
+/// of the cells costs a fresh page per 4,096 cells.
+pub fn safety_outside(abstraction: &Abstraction, avoid: &[bool]) -> Result<CellMask> {
+    safety_where(abstraction, |cell| !avoid[cell])
+}
+
+/// [`safety`] with Z the cells where `is_safe` holds.
+fn safety_where(abstraction: &Abstraction, is_safe: impl Fn(usize) -> bool) -> Result<CellMask> {
     match abstraction.n_inputs() {
-        0..=8 => safety_by_bits::<u8>(abstraction, safe),
-        9..=16 => safety_by_bits::<u16>(abstraction, safe),
-        17..=32 => safety_by_bits::<u32>(abstraction, safe),
-        33..=64 => safety_by_bits::<u64>(abstraction, safe),
-        _ => safety_by_counts(abstraction, safe),
+        0..=8 => safety_by_bits::<u8>(abstraction, is_safe),
+        9..=16 => safety_by_bits::<u16>(abstraction, is_safe),
+        17..=32 => safety_by_bits::<u32>(abstraction, is_safe),
+        33..=64 => safety_by_bits::<u64>(abstraction, is_safe),
+        _ => safety_by_counts(abstraction, is_safe),
     }
 }
 
@@ -61,7 +72,10 @@ macro_rules! input_bits {
 input_bits!(u8, u16, u32, u64);
 
 /// [`safety`] with the candidate inputs of a cell as bits of `B` (at most its width of inputs).
-fn safety_by_bits<B: InputBits>(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
+fn safety_by_bits<B: InputBits>(
+    abstraction: &Abstraction,
+    is_safe: impl Fn(usize) -> bool,
+) -> Result<CellMask> {
     let (n_cells, n_inputs) = (abstraction.n_cells(), abstraction.n_inputs());
     let none = B::default();
     let mut candidates = vec![none; n_cells];
@@ -72,7 +86,7 @@ fn safety_by_bits<B: InputBits>(abstraction: &Abstraction, safe: &[bool]) -> Res
         bits = bits.with_if(input, admissible);
         input += 1;
         if input == n_inputs {
-            candidates[cell] = if safe[cell] { bits } else { none };
+            candidates[cell] = if is_safe(cell) { bits } else { none };
             (cell, input, bits) = (cell + 1, 0, none);
         }
     });
@@ -83,11 +97,12 @@ fn safety_by_bits<B: InputBits>(abstraction: &Abstraction, safe: &[bool]) -> Res
         *bits = bits.without(input.index());
         had && *bits == none
     })?;
-    Ok(candidates.iter().map(|bits| *bits != none).collect())
+    // In place: the candidates' allocation becomes the result's where the widths match.
+    Ok(candidates.into_iter().map(|bits| bits != none).collect())
 }
 
 /// [`safety`] for any number of inputs: a candidate flag per pair and a candidate count per cell.
-fn safety_by_counts(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask> {
+fn safety_by_counts(abstraction: &Abstraction, is_safe: impl Fn(usize) -> bool) -> Result<CellMask> {
     let (n_cells, n_inputs) = (abstraction.n_cells(), abstraction.n_inputs());
     let mut alive = Vec::with_capacity(n_cells * n_inputs);
     abstraction.for_each_admissibility(|admissible| alive.push(admissible));
@@ -95,7 +110,7 @@ fn safety_by_counts(abstraction: &Abstraction, safe: &[bool]) -> Result<CellMask
     let mut winning = vec![false; n_cells];
     let mut losing = Vec::new();
     for (c, pairs) in alive.chunks_exact_mut(n_inputs.max(1)).enumerate() {
-        if safe[c] {
+        if is_safe(c) {
             live[c] = pairs.iter().map(|a| u32::from(*a)).sum();
         } else {
             pairs.fill(false);
@@ -376,9 +391,11 @@ mod tests {
             let n_cells = 40;
             let g = random_game(&mut rng, n_cells, n_inputs, 4);
             let safe: Vec<bool> = (0..n_cells).map(|_| !rng.next_u64().is_multiple_of(8)).collect();
-            let counts = safety_by_counts(&g, &safe).expect("not interrupted");
+            let counts = safety_by_counts(&g, |c| safe[c]).expect("not interrupted");
             let bits = safety(&g, &safe).expect("not interrupted");
             assert_eq!(bits, counts, "{n_inputs} inputs");
+            let avoid: Vec<bool> = safe.iter().map(|s| !s).collect();
+            assert_eq!(safety_outside(&g, &avoid).expect("not interrupted"), bits, "{n_inputs} inputs");
             // The fixed point: every winning cell keeps an input whose successors all win.
             for c in (0..n_cells as u32).map(CellId).filter(|c| bits[c.index()]) {
                 assert!(
