@@ -383,7 +383,8 @@ mod tests {
     }
 
     /// Both representations of the candidates give the same fixed point, on random games with
-    /// 1 to 70 inputs (so every width of bits and the counts).
+    /// 1 to 70 inputs (so every width of bits and the counts), and so does Z given by its
+    /// complement ([`safety_outside`]).
     #[test]
     fn safety_by_bits_equals_safety_by_counts() {
         let mut rng = crate::math::SplitMix64::new(5);
