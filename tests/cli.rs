@@ -41,7 +41,7 @@ fn paper_world_golden_counts_for_every_variant() {
         assert_eq!(j["transitions"], transitions, "{path:?}");
         assert_eq!(j["self_loops"], self_loops, "{path:?}");
         assert_eq!(j["sound"], is_sound, "{path:?}");
-        for key in ["build_secs", "pre_lists_secs", "threads", "pairs_per_sec"] {
+        for key in ["build_secs", "pre_secs", "threads", "pairs_per_sec"] {
             assert!(j[key].is_number(), "missing {key}");
         }
     }
@@ -267,8 +267,7 @@ fn scots_benchmarks_reproduce_scots_counts() {
     assert!(vehicle["one_thread"].is_null() && vehicle["speedup"].is_null(), "{vehicle}");
     // Encoding the pre lists is a part of the build, timed inside it.
     for r in [&dcdc, &vehicle] {
-        let (pre, build) =
-            (r["pre_lists_secs"].as_f64().expect("pre"), r["build_secs"].as_f64().expect("build"));
+        let (pre, build) = (r["pre_secs"].as_f64().expect("pre"), r["build_secs"].as_f64().expect("build"));
         assert!(pre > 0.0 && pre < build, "{r}");
     }
     let invariant = row("scots-vehicle", "scots-invariant");

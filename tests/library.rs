@@ -45,7 +45,7 @@ fn abstraction_is_identical_for_one_and_many_threads() {
 }
 
 #[test]
-fn pre_lists_are_the_inverse_of_post_lists() {
+fn pre_is_the_inverse_of_post() {
     let world = load("paper-delay-free.toml");
     let a = build_with_threads(&world, 2);
     let mut from_post = Vec::new();
@@ -62,7 +62,9 @@ fn pre_lists_are_the_inverse_of_post_lists() {
             from_pre.push((s.0, cell.0, input.0));
         }
     }
+    // A box store's index gives each pre set bucket by bucket, not ascending.
     from_post.sort_unstable();
+    from_pre.sort_unstable();
     assert_eq!(from_post, from_pre);
     assert_eq!(from_pre.len(), a.n_transitions());
 }

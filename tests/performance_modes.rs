@@ -62,10 +62,11 @@ fn invariant_coordinates_give_the_relation_of_a_per_cell_build() {
     }
 }
 
-/// On a 3-D box store (several rows of boxes per pair, one or several slabs of successors), the
-/// pre lists hold exactly the transitions of the posts, ascending by pair.
+/// On a 3-D box store (several rows of boxes per pair; the pre relation is the index of the
+/// boxes), the pre sets hold exactly the transitions of the posts, each once, on one thread and
+/// on two.
 #[test]
-fn pre_lists_of_a_box_store_invert_its_posts() {
+fn pre_of_a_box_store_inverts_its_posts() {
     let world = vehicle("");
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
@@ -77,13 +78,14 @@ fn pre_lists_of_a_box_store_invert_its_posts() {
             }
         }
         from_post.sort_unstable();
-        let from_pre: Vec<(u32, u32, u32)> = world
+        let mut from_pre: Vec<(u32, u32, u32)> = world
             .partition
             .cell_ids()
             .flat_map(|s| a.pre(s).map(move |(cell, input)| (s.0, cell.0, input.0)))
             .collect();
+        from_pre.sort_unstable();
         assert_eq!(from_pre.len(), a.n_transitions(), "{threads} threads");
-        assert!(from_post == from_pre, "{threads} threads: pre lists differ from the posts");
+        assert!(from_post == from_pre, "{threads} threads: the pre sets differ from the posts");
     }
 }
 

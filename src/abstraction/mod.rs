@@ -10,6 +10,7 @@ pub mod overapprox;
 pub mod invariance;
 pub mod post;
 pub mod pre_lists;
+pub mod pre_index;
 pub mod store;
 pub mod export;
 pub mod time_delay;

@@ -1,8 +1,9 @@
 //! The transition relation: posts per (cell, input) pair (for the controller and exports), held
 //! as boxes of grid cells where the partition is a product grid ([`Post`]) and as lists
-//! otherwise, and delta-varint pre lists per successor cell (for the worklist fixed points,
-//! [`PreLists`]), built in parallel from the over-approximation. Sees cells and inputs; knows nothing
-//! about specifications.
+//! otherwise, built in parallel from the over-approximation; and the pre relation (for the
+//! worklist fixed points): the pairs bucketed by the lowest cell of their box ([`BoxPreIndex`])
+//! where the boxes are narrow, delta-varint pre lists per successor cell ([`PreLists`])
+//! otherwise. Sees cells and inputs; knows nothing about specifications.
 
 use std::time::Instant;
 
@@ -12,7 +13,8 @@ use crate::abstraction::inputs::InputId;
 use crate::abstraction::invariance::ClassMotions;
 use crate::abstraction::overapprox::{Overapproximation, Successors};
 use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
-use crate::abstraction::pre_lists::{self, PairSink, PreLists, Transitions};
+use crate::abstraction::pre_index::{BoxPre, BoxPreIndex};
+use crate::abstraction::pre_lists::{self, PairIter, PairSink, PreLists, Transitions};
 use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
 use crate::model::LANES;
@@ -41,7 +43,9 @@ pub fn check_pairs(n_cells: usize, n_inputs: usize) -> Result<()> {
 /// store is written in place and needs less.
 const BYTES_PER_PAIR: f64 = 24.0;
 /// Bytes per transition at the peak: a varint pre entry (at most 5 bytes, 1-2 typically) with
-/// box posts; with lists also the rows' list and the post list (4 bytes each).
+/// box posts (an upper bound where the pre relation is an index: 8 bytes per admissible pair,
+/// with 4 or more successors per pair typically); with lists also the rows' list and the post
+/// list (4 bytes each).
 const BYTES_PER_TRANSITION_BOXES: f64 = 3.0;
 const BYTES_PER_TRANSITION_LISTS: f64 = 12.0;
 /// Whether a build on the partition stores its posts as boxes: a product grid (no zoom cells) of
@@ -348,15 +352,15 @@ pub struct AbstractionStats {
     pub self_loops: usize,
     /// Wall-clock seconds of the build.
     pub build_secs: f64,
-    /// The part of `build_secs` that encodes the pre lists ([`PreLists::encode`]); the rest
-    /// integrates and stores the posts.
-    pub pre_lists_secs: f64,
+    /// The part of `build_secs` that builds the pre relation ([`BoxPreIndex::build`] or
+    /// [`PreLists::encode`]); the rest integrates and stores the posts.
+    pub pre_secs: f64,
     /// Worker threads used.
     pub threads: usize,
     /// Pairs (cell, input) processed per second.
     pub pairs_per_sec: f64,
-    /// Bytes held by the transition store (posts, pre lists with their pointers, and each pair's
-    /// nominal successor when it is kept).
+    /// Bytes held by the transition store (posts, the pre relation with its pointers, and each
+    /// pair's nominal successor when it is kept).
     pub store_bytes: usize,
 }
 
@@ -570,14 +574,61 @@ fn for_each_in_box(first: usize, extents: &[u8], strides: &[u32], mut f: impl Fn
     }
 }
 
-/// The transition relation: post lists per pair (for the controller and exports) and pre lists
-/// per successor (for the worklist fixed points).
+/// The pre relation: lists per successor, or, for narrow boxes, the pairs bucketed by box.
+#[derive(Debug, Clone, PartialEq)]
+enum PreRelation {
+    Lists(PreLists),
+    Index(BoxPreIndex),
+}
+
+impl PreRelation {
+    /// The pre relation of the posts: an index of the boxes where a query reads at most
+    /// [`MAX_BUCKETS_PER_QUERY`](crate::abstraction::pre_index::MAX_BUCKETS_PER_QUERY) buckets,
+    /// lists otherwise.
+    fn of(posts: &Posts, n_cells: usize) -> PreRelation {
+        if let Posts::Boxes { firsts, extents, strides, shape } = posts
+            && let Some(index) = BoxPreIndex::build(firsts, extents, strides, shape)
+        {
+            return PreRelation::Index(index);
+        }
+        let slabs = posts.slabs(n_cells);
+        PreRelation::Lists(PreLists::encode(n_cells, &SlabbedPosts::new(posts, &slabs), &slabs))
+    }
+
+    fn bytes(&self) -> usize {
+        match self {
+            PreRelation::Lists(lists) => lists.bytes(),
+            PreRelation::Index(index) => index.bytes(),
+        }
+    }
+}
+
+/// The pairs of one pre set, from either form.
+enum PrePairs<'a> {
+    Lists(PairIter<'a>),
+    Index(BoxPre<'a>),
+}
+
+impl Iterator for PrePairs<'_> {
+    type Item = u32;
+
+    #[inline]
+    fn next(&mut self) -> Option<u32> {
+        match self {
+            PrePairs::Lists(pairs) => pairs.next(),
+            PrePairs::Index(pairs) => pairs.next(),
+        }
+    }
+}
+
+/// The transition relation: posts per pair (for the controller and exports) and the pre relation
+/// (for the worklist fixed points).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Abstraction {
     n_cells: usize,
     n_inputs: usize,
     posts: Posts,
-    pre: PreLists,
+    pre: PreRelation,
     /// Per pair, the cell of the nominal successor x(tau, s, u) (the reach box's centre);
     /// [`NO_CELL`] for inadmissible pairs and hand-built abstractions; empty when the build
     /// skipped them ([`NominalSuccessors::Skip`]).
@@ -706,7 +757,7 @@ impl Abstraction {
         Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr: post_ptr, cells: post }, nominal, None)
     }
 
-    /// Encodes the pre lists and computes the figures; `counts` are the relation's counts if the
+    /// Builds the pre relation and computes the figures; `counts` are the relation's counts if the
     /// rows counted them as they were built, else they are counted here.
     fn from_posts(
         n_cells: usize,
@@ -716,9 +767,8 @@ impl Abstraction {
         counts: Option<RelationCounts>,
     ) -> Self {
         let encoding = Instant::now();
-        let slabs = posts.slabs(n_cells);
-        let pre = PreLists::encode(n_cells, &SlabbedPosts::new(&posts, &slabs), &slabs);
-        let pre_lists_secs = encoding.elapsed().as_secs_f64();
+        let pre = PreRelation::of(&posts, n_cells);
+        let pre_secs = encoding.elapsed().as_secs_f64();
         let RelationCounts { transitions, admissible_pairs, self_loops } =
             counts.unwrap_or_else(|| posts.count(n_inputs));
         let store_bytes = posts.bytes() + pre.bytes() + nominal.len() * size_of::<u32>();
@@ -729,7 +779,7 @@ impl Abstraction {
             admissible_pairs,
             self_loops,
             build_secs: 0.0,
-            pre_lists_secs,
+            pre_secs,
             threads: rayon::current_num_threads(),
             pairs_per_sec: 0.0,
             store_bytes,
@@ -787,10 +837,15 @@ impl Abstraction {
         (0..self.n_inputs as u32).map(InputId).filter(move |u| self.is_admissible(cell, *u))
     }
 
-    /// The pairs (cell, input) whose successors contain `succ`, ascending by pair.
+    /// The pairs (cell, input) whose successors contain `succ`, each once: ascending by pair from
+    /// lists, bucket by bucket from an index (the fixed points do not depend on the order).
     pub fn pre(&self, succ: CellId) -> impl Iterator<Item = (CellId, InputId)> + '_ {
         let by_inputs = DivU32::new(self.n_inputs.max(1) as u32);
-        self.pre.pairs(succ.index()).map(move |p| {
+        let pairs = match &self.pre {
+            PreRelation::Index(index) => PrePairs::Index(index.pairs(succ.0)),
+            PreRelation::Lists(lists) => PrePairs::Lists(lists.pairs(succ.index())),
+        };
+        pairs.map(move |p| {
             let (cell, input) = by_inputs.div_rem(p);
             (CellId(cell), InputId(input))
         })
@@ -968,6 +1023,32 @@ mod tests {
                 assert_eq!(matches!(a.posts, Posts::Boxes { .. }), path.contains("arm"), "{path}");
             }
         }
+    }
+
+    /// Both forms of the pre relation of a box store hold the same pairs for every cell: the
+    /// index that the store keeps for arm-uniform-fine's boxes (at most 3 x 3 cells) and the
+    /// lists it would fall back to. arm-log-fine's boxes near the dead zone span up to 14 x 13
+    /// cells, so its store keeps the lists.
+    #[test]
+    fn index_and_lists_hold_the_same_pre_sets() {
+        let build = |text: &str, path: &str| {
+            let world = crate::world::World::parse(text, std::path::Path::new(path)).expect("shipped");
+            let over = crate::job::synthesize::overapproximation(&world).expect("valid");
+            Abstraction::build(&over).expect("builds")
+        };
+        let log = build(include_str!("../../worlds/arm-log-fine.toml"), "worlds/arm-log-fine.toml");
+        assert!(matches!((&log.posts, &log.pre), (Posts::Boxes { .. }, PreRelation::Lists(_))));
+        let a = build(include_str!("../../worlds/arm-uniform-fine.toml"), "worlds/arm-uniform-fine.toml");
+        let PreRelation::Index(index) = &a.pre else { panic!("arm-uniform-fine's boxes are narrow") };
+        let slabs = a.posts.slabs(a.n_cells);
+        let lists = PreLists::encode(a.n_cells, &SlabbedPosts::new(&a.posts, &slabs), &slabs);
+        for cell in 0..a.n_cells {
+            let mut from_index: Vec<u32> = index.pairs(cell as u32).collect();
+            from_index.sort_unstable();
+            let from_lists: Vec<u32> = lists.pairs(cell).collect();
+            assert_eq!(from_index, from_lists, "cell {cell}");
+        }
+        assert!(a.n_transitions() > 100_000);
     }
 
     /// The linear pass over admissibility visits every pair once, in pair order, and agrees

@@ -47,8 +47,8 @@ pub fn run(path: &Path, as_json: bool, export: Option<&Path>) -> Outcome {
                 s.self_loops
             );
             println!(
-                "build        {:.3} s on {} threads ({:.0} pairs/s; {:.3} s of it encodes the pre lists)",
-                s.build_secs, s.threads, s.pairs_per_sec, s.pre_lists_secs
+                "build        {:.3} s on {} threads ({:.0} pairs/s; {:.3} s of it builds the pre relation)",
+                s.build_secs, s.threads, s.pairs_per_sec, s.pre_secs
             );
         }
         Some(model) => print_time_delay(&world, model),

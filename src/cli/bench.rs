@@ -46,7 +46,7 @@ pub fn run(as_json: bool) -> Outcome {
         "variant: scots = the world's integration_margin, SCOTS's 2 z (it does not cover RK4's own error); scots-invariant = the same, integrated once per class of cells that differ only in the system's invariant coordinates; sound = {SOUND_MARGIN:e}, the default margin. The vehicle's variants skip the obstacle cells, as SCOTS's example does."
     );
     println!(
-        "winning: outside the target, as SCOTS's get_size() counts (a reach game's target cells are winning too); 1 thread s: build + synthesis on one thread; floor s: the nominal integrations and growth bounds alone; pre s: the part of build s that encodes the pre lists (the rest integrates and stores the posts); overhead: build / floor; speed-up: build on one thread / build on all, and the same for the floor (what the cores gave at the time: a busy core gives less than one); B/tr: store bytes per transition"
+        "winning: outside the target, as SCOTS's get_size() counts (a reach game's target cells are winning too); 1 thread s: build + synthesis on one thread; floor s: the nominal integrations and growth bounds alone; pre s: the part of build s that builds the pre relation (the rest integrates and stores the posts); overhead: build / floor; speed-up: build on one thread / build on all, and the same for the floor (what the cores gave at the time: a busy core gives less than one); B/tr: store bytes per transition"
     );
     println!(
         "SCOTS v0.2 rows are reference figures from BENCHMARKS.md, not measured here: ../shared/tools/scots-side-by-side.sh measures both in one sitting"
@@ -79,7 +79,7 @@ fn print_row(r: &BenchRow) {
         r.threads,
         one,
         r.floor_secs,
-        r.pre_lists_secs,
+        r.pre_secs,
         r.overhead,
         speedup,
         r.store_bytes_per_transition,

@@ -183,9 +183,9 @@ pub struct BenchRow {
     pub floor_secs: f64,
     /// `build_secs / floor_secs`.
     pub overhead: f64,
-    /// The part of `build_secs` that encodes the pre lists; the rest of the overhead over the
+    /// The part of `build_secs` that builds the pre relation; the rest of the overhead over the
     /// floor is storing the posts (their boxes or lists).
-    pub pre_lists_secs: f64,
+    pub pre_secs: f64,
     /// Store bytes.
     pub store_bytes: usize,
     /// Store bytes per transition.
@@ -298,7 +298,7 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<Ben
         transitions_per_sec: a.transitions as f64 / a.build_secs.max(1e-12),
         floor_secs,
         overhead: a.build_secs / floor_secs.max(1e-12),
-        pre_lists_secs: a.pre_lists_secs,
+        pre_secs: a.pre_secs,
         store_bytes: a.store_bytes,
         store_bytes_per_transition: a.store_bytes as f64 / a.transitions.max(1) as f64,
         peak_resident_bytes,

@@ -68,7 +68,7 @@ fn store(world: &World, abstraction: &Abstraction) -> Value {
         "admissible_pairs": s.admissible_pairs,
         "self_loops": s.self_loops,
         "build_secs": s.build_secs,
-        "pre_lists_secs": s.pre_lists_secs,
+        "pre_secs": s.pre_secs,
         "threads": s.threads,
         "pairs_per_sec": s.pairs_per_sec,
         "store_bytes": s.store_bytes,
