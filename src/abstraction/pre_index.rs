@@ -49,11 +49,13 @@ pub struct BoxPreIndex {
 impl BoxPreIndex {
     /// The index of the boxes `firsts[p]` (lowest cell) and `extents[p * dim..(p + 1) * dim]` of
     /// every pair `p` (extent 0: inadmissible) on a grid of the given strides and shape, or
-    /// `None` above [`MAX_INDEX_DIM`] axes or if a query would read more than
+    /// `None` above [`MAX_INDEX_DIM`] axes, on strides that are not row-major (a query finds a
+    /// cell's grid index by one division per axis), or if a query would read more than
     /// [`MAX_BUCKETS_PER_QUERY`] buckets.
     pub fn build(firsts: &[u32], extents: &[u8], strides: &[u32], shape: &[u32]) -> Option<BoxPreIndex> {
         let dim = strides.len();
-        if dim > MAX_INDEX_DIM {
+        let row_major = (0..dim).all(|i| strides[i] == shape[i + 1..].iter().product::<u32>());
+        if dim > MAX_INDEX_DIM || !row_major {
             return None;
         }
         let n_cells = shape.iter().map(|n| *n as usize).product::<usize>();
@@ -220,10 +222,13 @@ mod tests {
     }
 
     #[test]
-    fn wide_boxes_and_five_axes_are_refused() {
+    fn wide_boxes_five_axes_and_column_major_strides_are_refused() {
         assert!(BoxPreIndex::build(&[0], &[65], &[1], &[100]).is_none());
         assert!(BoxPreIndex::build(&[0], &[64], &[1], &[100]).is_some());
         assert!(BoxPreIndex::build(&[0], &[1; 5], &[1; 5], &[1; 5]).is_none());
+        // Column-major strides of a 2 x 3 grid.
+        assert!(BoxPreIndex::build(&[0], &[1, 1], &[1, 2], &[2, 3]).is_none());
+        assert!(BoxPreIndex::build(&[0], &[1, 1], &[3, 1], &[2, 3]).is_some());
     }
 
     /// The packed test against the plain one, for every extent and offset an index allows.
