@@ -1,4 +1,4 @@
-//! Controller synthesis on the abstraction, by worklist fixed points over the pre lists (SCOTS's
+//! Controller synthesis on the abstraction, by worklist fixed points over the pre sets (SCOTS's
 //! Algorithms 1 and 2, each transition touched once), and the existential plan search that mirrors
 //! the paper's strategy. Sees only cell and input ids. Each worklist pop polls the stop request
 //! ([`crate::interrupt`]): an interrupted game returns [`Error::Interrupted`](crate::Error::Interrupted), never a partial
@@ -136,7 +136,7 @@ fn safety_by_counts(abstraction: &Abstraction, is_safe: impl Fn(usize) -> bool) 
 }
 
 /// The worklist of the safety game: pops losing cells until none is left and calls
-/// `lose(cell, input)` for each pair of their pre lists (that input of that cell now leads to a
+/// `lose(cell, input)` for each pair of their pre sets (that input of that cell now leads to a
 /// losing cell), pushing the cell when `lose` says it has just lost its last candidate. Polls the
 /// stop request every 1024 cells.
 fn propagate_losing(
