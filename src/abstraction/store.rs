@@ -996,17 +996,31 @@ const ROW_CELLS: usize = 256;
 mod tests {
     use super::*;
 
+    /// A shipped world of a box store (arm-log-fine: no zoom cells) and one of a list store
+    /// (paper-zoom).
+    const BOX_AND_LIST_WORLDS: [(&str, &str); 2] = [
+        ("worlds/arm-log-fine.toml", include_str!("../../worlds/arm-log-fine.toml")),
+        ("worlds/paper-zoom.toml", include_str!("../../worlds/paper-zoom.toml")),
+    ];
+
+    fn shipped_world(path: &str, text: &str) -> crate::world::World {
+        crate::world::World::parse(text, std::path::Path::new(path)).expect("shipped world")
+    }
+
+    /// A shipped world's abstraction, built with its nominal successors.
+    fn built(path: &str, text: &str) -> Abstraction {
+        let world = shipped_world(path, text);
+        Abstraction::build(&crate::job::synthesize::overapproximation(&world).expect("valid"))
+            .expect("builds")
+    }
+
     /// The counts the rows keep while they are built equal a count over the finished store, on
     /// a box store (arm-log-fine: no zoom cells) and a list store (paper-zoom), skipped cells
     /// (the vehicle's obstacles) included.
     #[test]
     fn counts_kept_by_the_rows_equal_a_count_of_the_store() {
-        let worlds = [
-            ("worlds/arm-log-fine.toml", include_str!("../../worlds/arm-log-fine.toml")),
-            ("worlds/paper-zoom.toml", include_str!("../../worlds/paper-zoom.toml")),
-        ];
-        for (path, text) in worlds {
-            let world = crate::world::World::parse(text, std::path::Path::new(path)).expect("shipped world");
+        for (path, text) in BOX_AND_LIST_WORLDS {
+            let world = shipped_world(path, text);
             let over = crate::job::synthesize::overapproximation(&world).expect("valid");
             let n_cells = world.partition.n_cells();
             let skip: Vec<bool> = (0..n_cells).map(|c| c % 7 == 3).collect();
@@ -1031,14 +1045,10 @@ mod tests {
     /// cells, so its store keeps the lists.
     #[test]
     fn index_and_lists_hold_the_same_pre_sets() {
-        let build = |text: &str, path: &str| {
-            let world = crate::world::World::parse(text, std::path::Path::new(path)).expect("shipped");
-            let over = crate::job::synthesize::overapproximation(&world).expect("valid");
-            Abstraction::build(&over).expect("builds")
-        };
-        let log = build(include_str!("../../worlds/arm-log-fine.toml"), "worlds/arm-log-fine.toml");
+        let (path, text) = BOX_AND_LIST_WORLDS[0];
+        let log = built(path, text);
         assert!(matches!((&log.posts, &log.pre), (Posts::Boxes { .. }, PreRelation::Lists(_))));
-        let a = build(include_str!("../../worlds/arm-uniform-fine.toml"), "worlds/arm-uniform-fine.toml");
+        let a = built("worlds/arm-uniform-fine.toml", include_str!("../../worlds/arm-uniform-fine.toml"));
         let PreRelation::Index(index) = &a.pre else { panic!("arm-uniform-fine's boxes are narrow") };
         let slabs = a.posts.slabs(a.n_cells);
         let lists = PreLists::encode(a.n_cells, &SlabbedPosts::new(&a.posts, &slabs), &slabs);
@@ -1055,14 +1065,8 @@ mod tests {
     /// with the per-pair query, on a box store and a list store.
     #[test]
     fn admissibility_pass_equals_the_per_pair_query() {
-        let worlds = [
-            ("worlds/arm-log-fine.toml", include_str!("../../worlds/arm-log-fine.toml")),
-            ("worlds/paper-zoom.toml", include_str!("../../worlds/paper-zoom.toml")),
-        ];
-        for (path, text) in worlds {
-            let world = crate::world::World::parse(text, std::path::Path::new(path)).expect("shipped world");
-            let over = crate::job::synthesize::overapproximation(&world).expect("valid");
-            let a = Abstraction::build(&over).expect("builds");
+        for (path, text) in BOX_AND_LIST_WORLDS {
+            let a = built(path, text);
             let mut passed = Vec::new();
             a.for_each_admissibility(|admissible| passed.push(admissible));
             let queried: Vec<bool> = (0..a.n_cells() as u32)
