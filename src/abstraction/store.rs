@@ -373,6 +373,12 @@ enum Posts {
     Boxes { firsts: Vec<u32>, extents: Vec<u8>, strides: Vec<u32>, shape: Vec<u32> },
 }
 
+/// The flags of one cell's inputs as bits, input `k` at bit `k`.
+#[inline(always)]
+fn input_bits(admissible: impl Iterator<Item = bool>) -> u64 {
+    admissible.enumerate().fold(0, |bits, (k, on)| bits | (u64::from(on) << k))
+}
+
 impl Posts {
     fn bytes(&self) -> usize {
         match self {
@@ -832,6 +838,22 @@ impl Abstraction {
         }
     }
 
+    /// Calls `f(bits)` for every cell in order, input `k` admissible at bit `k` of `bits`: the
+    /// same pass with each cell's inputs gathered in a register (at most 64 inputs).
+    pub fn for_each_cell_admissible_bits(&self, mut f: impl FnMut(u64)) {
+        assert!(self.n_inputs <= 64, "{} inputs do not fit 64 bits", self.n_inputs);
+        match (&self.posts, self.n_inputs) {
+            (_, 0) => (0..self.n_cells).for_each(|_| f(0)),
+            (Posts::Lists { ptr, .. }, n) => ptr
+                .windows(n + 1)
+                .step_by(n)
+                .for_each(|rows| f(input_bits(rows.windows(2).map(|w| w[1] > w[0])))),
+            (Posts::Boxes { extents, strides, .. }, n) => extents
+                .chunks_exact(strides.len() * n)
+                .for_each(|cell| f(input_bits(cell.iter().step_by(strides.len()).map(|e| *e != 0)))),
+        }
+    }
+
     /// The admissible inputs of a cell, ascending.
     pub fn admissible_inputs(&self, cell: CellId) -> impl Iterator<Item = InputId> + '_ {
         (0..self.n_inputs as u32).map(InputId).filter(move |u| self.is_admissible(cell, *u))
@@ -1075,6 +1097,16 @@ mod tests {
                 .collect();
             assert_eq!(passed, queried, "{path}");
             assert!(passed.contains(&true) && passed.contains(&false), "{path}: both kinds of pair");
+            let mut by_cells = Vec::new();
+            a.for_each_cell_admissible_bits(|bits| {
+                by_cells.extend((0..a.n_inputs()).map(|k| bits >> k & 1 == 1));
+                assert_eq!(
+                    bits.checked_shr(a.n_inputs() as u32).unwrap_or(0),
+                    0,
+                    "{path}: no bit past the inputs"
+                );
+            });
+            assert_eq!(by_cells, queried, "{path}: by cells");
         }
     }
 

@@ -45,8 +45,8 @@ fn safety_where(abstraction: &Abstraction, is_safe: impl Fn(usize) -> bool) -> R
 
 /// The inputs of one cell as the bits of an unsigned integer, input `k` at bit `k`.
 trait InputBits: Copy + Eq + Default {
-    /// `self` with bit `input` set if `on`, without a branch.
-    fn with_if(self, input: usize, on: bool) -> Self;
+    /// The low bits of `bits` (the inputs past the width are zero).
+    fn from_low_bits(bits: u64) -> Self;
     fn without(self, input: usize) -> Self;
     fn has(self, input: usize) -> bool;
 }
@@ -55,8 +55,8 @@ macro_rules! input_bits {
     ($($t:ty),*) => {$(
         impl InputBits for $t {
             #[inline(always)]
-            fn with_if(self, input: usize, on: bool) -> Self {
-                self | (<$t>::from(on) << input)
+            fn from_low_bits(bits: u64) -> Self {
+                bits as $t
             }
             #[inline(always)]
             fn without(self, input: usize) -> Self {
@@ -76,21 +76,19 @@ fn safety_by_bits<B: InputBits>(
     abstraction: &Abstraction,
     is_safe: impl Fn(usize) -> bool,
 ) -> Result<CellMask> {
-    let (n_cells, n_inputs) = (abstraction.n_cells(), abstraction.n_inputs());
     let none = B::default();
-    let mut candidates = vec![none; n_cells];
-    // One linear pass over the pairs in the store's order, each cell's bits gathered in a
-    // register and stored once.
-    let (mut cell, mut input, mut bits) = (0usize, 0usize, none);
-    abstraction.for_each_admissibility(|admissible| {
-        bits = bits.with_if(input, admissible);
-        input += 1;
-        if input == n_inputs {
-            candidates[cell] = if is_safe(cell) { bits } else { none };
-            (cell, input, bits) = (cell + 1, 0, none);
+    let mut candidates = Vec::with_capacity(abstraction.n_cells());
+    let mut losing = Vec::new();
+    // One linear pass over the store, cell by cell: the candidates start as the admissible
+    // inputs of the safe cells, and the cells without any are losing.
+    abstraction.for_each_cell_admissible_bits(|admissible| {
+        let cell = candidates.len();
+        let bits = if is_safe(cell) { B::from_low_bits(admissible) } else { none };
+        if bits == none {
+            losing.push(CellId(cell as u32));
         }
+        candidates.push(bits);
     });
-    let losing = (0..n_cells as u32).filter(|c| candidates[*c as usize] == none).map(CellId).collect();
     propagate_losing(abstraction, losing, |cell, input| {
         let bits = &mut candidates[cell.index()];
         let had = bits.has(input.index());
