@@ -81,7 +81,7 @@ fn pre_of_a_box_store_inverts_its_posts() {
         let mut from_pre: Vec<(u32, u32, u32)> = world
             .partition
             .cell_ids()
-            .flat_map(|s| a.pre(s).map(move |(cell, input)| (s.0, cell.0, input.0)))
+            .flat_map(|s| a.pre(s).into_iter().map(move |(cell, input)| (s.0, cell.0, input.0)))
             .collect();
         from_pre.sort_unstable();
         assert_eq!(from_pre.len(), a.n_transitions(), "{threads} threads");
@@ -122,7 +122,7 @@ fn skipping_the_nominal_successors_keeps_the_relation() {
     let skipped = Abstraction::build_except(&over, &[], NominalSuccessors::Skip).expect("builds");
     let pairs = || world.partition.cell_ids().flat_map(|c| world.inputs.input_ids().map(move |u| (c, u)));
     assert!(pairs().all(|(c, u)| kept.post(c, u).to_vec() == skipped.post(c, u).to_vec()));
-    assert!(world.partition.cell_ids().all(|s| kept.pre(s).eq(skipped.pre(s))));
+    assert!(world.partition.cell_ids().all(|s| kept.pre(s) == skipped.pre(s)));
     assert!(pairs().any(|(c, u)| kept.nominal_successor(c, u).is_some()));
     assert!(pairs().all(|(c, u)| skipped.nominal_successor(c, u).is_none()));
     let n_pairs = world.partition.n_cells() * world.inputs.n_inputs();

@@ -1,11 +1,18 @@
 //! The pre relation of a box store without a list per successor: the admissible pairs bucketed by
-//! the lowest cell of their successor box, by one counting sort over the pairs. A box of extents
+//! the lowest cell of their successor box, by a counting sort over the pairs. A box of extents
 //! `e` that starts at grid index `f` holds the cell `c` exactly when `0 <= c_i - f_i < e_i` on
-//! every axis, so the pairs leading to `c` are those of the buckets `c - o`, for every offset `o`
-//! below the largest extent of each axis, whose own extents exceed `o`. Building it visits each
-//! pair once where the [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each
-//! transition twice (DC-DC: 932,918 admissible pairs against 3,782,927 transitions); a query reads
-//! the pairs of up to `prod(max extents)` buckets, more than its list holds.
+//! every axis, so the pairs leading to `c` are those of the buckets `c - o` for the offsets
+//! `o < e`.
+//!
+//! Each common box shape (at least one pair per 4 cells) has buckets of its own: every pair of
+//! its buckets `c - o`, `o < e`, holds `c`, and along the last axis (stride 1) those buckets lie
+//! side by side, so a query reads `e_0 * ... * e_{d-2}` runs of pairs and tests none. The rare
+//! shapes share one set of buckets, found through a bitmap of the occupied ones; a query reads
+//! their rows below the largest extents and tests each pair's extents. DC-DC: one class (the
+//! 2 x 2 boxes, 96 % of the pairs), the other 6 shapes mixed; the vehicle: all 8 shapes are
+//! classes. Building it visits each pair three times where the
+//! [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each transition twice (DC-DC:
+//! 932,918 admissible pairs against 3,782,927 transitions).
 
 use crate::math::DivU32;
 
@@ -13,8 +20,14 @@ use crate::math::DivU32;
 pub const MAX_INDEX_DIM: usize = 4;
 
 /// The largest number of buckets a query may read: above it (wide boxes), the store keeps lists.
-/// It also bounds every extent by 64, below the 128 that the packed comparison needs.
+/// It also bounds every extent by 64, below the 128 that the packed comparison needs, and the
+/// number of distinct shapes by 64.
 pub const MAX_BUCKETS_PER_QUERY: usize = 64;
+
+/// A shape has buckets of its own when it has at least one pair per this many cells: its bucket
+/// pointers (4 bytes a cell) then cost at most 16 bytes per pair of the shape, and a query finds
+/// on average at least one of its pairs per 4 buckets it reads.
+const CELLS_PER_CLASS_PAIR: usize = 4;
 
 /// Packs up to [`MAX_INDEX_DIM`] bytes into a `u32`, byte `i` at bits `8i..8i + 8`.
 fn pack(bytes: impl Iterator<Item = u8>) -> u32 {
@@ -30,64 +43,147 @@ fn holds(extents: u32, offsets_plus_one: u32) -> bool {
     ((extents | HIGH) - offsets_plus_one) & HIGH == HIGH
 }
 
-/// The admissible pairs of a box store, bucketed by the lowest cell of their box.
+/// The admissible pairs of a box store, bucketed by the lowest cell of their box: one set of
+/// buckets per common shape, one for the rest.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BoxPreIndex {
-    /// Per cell, where its bucket starts in `pairs`, and the end (at most 2^28 pairs: `u32`).
-    ptr: Vec<u32>,
-    /// The admissible pairs with their packed extents, by bucket, ascending within each: a query
-    /// reads them in one stream rather than the store's extents at random.
-    pairs: Vec<(u32, u32)>,
+    classes: Vec<ShapeClass>,
+    /// `None` when every shape is a class.
+    mixed: Option<MixedShapes>,
     dim: usize,
-    /// The largest extent of any box per axis.
-    max_extents: [u8; MAX_INDEX_DIM],
     strides: [u32; MAX_INDEX_DIM],
     /// Division by each stride.
     by_strides: [DivU32; MAX_INDEX_DIM],
 }
 
+/// The pairs whose boxes have one shape, by the lowest cell of their box.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct ShapeClass {
+    /// The shape; 1 past the axes.
+    extents: [u8; MAX_INDEX_DIM],
+    /// Per cell, where its bucket starts in `pairs`, and the end (at most 2^32 - 1 pairs: `u32`).
+    ptr: Vec<u32>,
+    /// The pairs, by bucket, ascending within each.
+    pairs: Vec<u32>,
+}
+
+/// The pairs of the shapes without a class, by the lowest cell of their box, each with that cell
+/// and its extents packed: a query reads the buckets of a row in one stream and finds each
+/// pair's offset on the last axis from its cell. Few buckets hold any, so they are found through
+/// a bitmap of the occupied ones (80 KB on DC-DC, which stays in cache) rather than a pointer per
+/// cell.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct MixedShapes {
+    /// The largest extent of these boxes per axis; 1 past the axes.
+    max_extents: [u8; MAX_INDEX_DIM],
+    /// One bit per cell (and one past the last): whether its bucket holds a pair.
+    occupied: Vec<u64>,
+    /// Per word of `occupied`, the number of occupied buckets in the words before it.
+    occupied_before: Vec<u32>,
+    /// Per occupied bucket in cell order, where its pairs start; then the end.
+    starts: Vec<u32>,
+    pairs: Vec<MixedPair>,
+}
+
+/// A pair of [`MixedShapes`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct MixedPair {
+    pair: u32,
+    /// The lowest cell of its box (its bucket).
+    first: u32,
+    /// Its extents, packed.
+    extents: u32,
+}
+
+impl MixedShapes {
+    /// The buckets of `entries`, in pair order.
+    fn new(n_cells: usize, max_extents: [u8; MAX_INDEX_DIM], entries: &[MixedPair]) -> Self {
+        let mut occupied = vec![0u64; n_cells / 64 + 1];
+        for entry in entries {
+            occupied[entry.first as usize / 64] |= 1 << (entry.first % 64);
+        }
+        let mut occupied_before = Vec::with_capacity(occupied.len());
+        let mut n_occupied = 0;
+        for word in &occupied {
+            occupied_before.push(n_occupied);
+            n_occupied += word.count_ones();
+        }
+        let starts = vec![0; n_occupied as usize + 1];
+        let mut mixed = MixedShapes { max_extents, occupied, occupied_before, starts, pairs: vec![] };
+        for entry in entries {
+            let rank = mixed.rank(entry.first);
+            mixed.starts[rank + 1] += 1;
+        }
+        mixed.pairs = vec![MixedPair::default(); sizes_to_starts(&mut mixed.starts)];
+        for entry in entries {
+            let rank = mixed.rank(entry.first);
+            let at = &mut mixed.starts[rank + 1];
+            mixed.pairs[*at as usize] = *entry;
+            *at += 1;
+        }
+        mixed
+    }
+
+    /// The number of occupied buckets before the bucket of `cell` (at most the number of cells).
+    #[inline(always)]
+    fn rank(&self, cell: u32) -> usize {
+        let (word, bit) = (cell as usize / 64, cell % 64);
+        let below = self.occupied[word] & ((1u64 << bit) - 1);
+        (self.occupied_before[word] + below.count_ones()) as usize
+    }
+
+    /// The pairs of the buckets of the cells `first..=last`, which lie side by side.
+    #[inline(always)]
+    fn buckets(&self, first: u32, last: u32) -> &[MixedPair] {
+        &self.pairs[self.starts[self.rank(first)] as usize..self.starts[self.rank(last + 1)] as usize]
+    }
+
+    fn bytes(&self) -> usize {
+        self.occupied.len() * size_of::<u64>()
+            + (self.occupied_before.len() + self.starts.len()) * size_of::<u32>()
+            + self.pairs.len() * size_of::<MixedPair>()
+    }
+}
+
+/// Where a pair goes: a class, or the mixed buckets.
+const MIXED: u8 = u8::MAX;
+
 impl BoxPreIndex {
     /// The index of the boxes `firsts[p]` (lowest cell) and `extents[p * dim..(p + 1) * dim]` of
     /// every pair `p` (extent 0: inadmissible) on a grid of the given strides and shape, or
     /// `None` above [`MAX_INDEX_DIM`] axes, on strides that are not row-major (a query finds a
-    /// cell's grid index by one division per axis), or if a query would read more than
-    /// [`MAX_BUCKETS_PER_QUERY`] buckets.
+    /// cell's grid index by one division per axis, and a run of buckets needs stride 1 last), or
+    /// if a query would read more than [`MAX_BUCKETS_PER_QUERY`] buckets.
     pub fn build(firsts: &[u32], extents: &[u8], strides: &[u32], shape: &[u32]) -> Option<BoxPreIndex> {
+        let n_cells = shape.iter().map(|n| *n as usize).product::<usize>();
+        BoxPreIndex::build_with(firsts, extents, strides, shape, n_cells.div_ceil(CELLS_PER_CLASS_PAIR))
+    }
+
+    /// [`BoxPreIndex::build`] with a class for every shape of at least `min_class_pairs` pairs.
+    fn build_with(
+        firsts: &[u32],
+        extents: &[u8],
+        strides: &[u32],
+        shape: &[u32],
+        min_class_pairs: usize,
+    ) -> Option<BoxPreIndex> {
         let dim = strides.len();
         let row_major = (0..dim).all(|i| strides[i] == shape[i + 1..].iter().product::<u32>());
-        if dim > MAX_INDEX_DIM || !row_major {
+        if !row_major {
             return None;
         }
         let n_cells = shape.iter().map(|n| *n as usize).product::<usize>();
-        let mut max_extents = [0u8; MAX_INDEX_DIM];
-        let mut ptr = vec![0u32; n_cells + 1];
-        for (first, extents) in firsts.iter().zip(extents.chunks_exact(dim)) {
-            if extents[0] != 0 {
-                ptr[*first as usize + 1] += 1;
-                max_extents.iter_mut().zip(extents).for_each(|(m, e)| *m = (*m).max(*e));
-            }
-        }
-        let buckets: usize = max_extents[..dim].iter().map(|e| usize::from(*e).max(1)).product();
-        if buckets > MAX_BUCKETS_PER_QUERY {
-            return None;
-        }
-        for c in 0..n_cells {
-            ptr[c + 1] += ptr[c];
-        }
-        let mut fill = ptr[..n_cells].to_vec();
-        let mut pairs = vec![(0u32, 0u32); ptr[n_cells] as usize];
-        for (pair, (first, extents)) in firsts.iter().zip(extents.chunks_exact(dim)).enumerate() {
-            if extents[0] != 0 {
-                let at = &mut fill[*first as usize];
-                pairs[*at as usize] = (pair as u32, pack(extents.iter().copied()));
-                *at += 1;
-            }
-        }
+        let (classes, mixed) = match dim {
+            1 => buckets::<1>(firsts, extents, n_cells, min_class_pairs)?,
+            2 => buckets::<2>(firsts, extents, n_cells, min_class_pairs)?,
+            3 => buckets::<3>(firsts, extents, n_cells, min_class_pairs)?,
+            4 => buckets::<4>(firsts, extents, n_cells, min_class_pairs)?,
+            _ => return None,
+        };
         let mut index = BoxPreIndex {
-            ptr,
-            pairs,
+            classes,
+            mixed,
             dim,
-            max_extents,
             strides: [1; MAX_INDEX_DIM],
             by_strides: [DivU32::new(1); MAX_INDEX_DIM],
         };
@@ -98,99 +194,231 @@ impl BoxPreIndex {
         Some(index)
     }
 
-    /// The pairs whose box holds `cell`, bucket by bucket.
-    pub fn pairs(&self, cell: u32) -> BoxPre<'_> {
-        let (mut limits, mut rest) = ([0u8; MAX_INDEX_DIM], cell);
-        for ((limit, by), max_extent) in
-            limits.iter_mut().zip(&self.by_strides).zip(&self.max_extents).take(self.dim)
-        {
+    /// Calls `f(pair)` for every pair whose box holds `cell`, each once: the runs of each class,
+    /// then the mixed buckets.
+    #[inline]
+    pub fn for_each_pair(&self, cell: u32, mut f: impl FnMut(u32)) {
+        let mut coords = [0u32; MAX_INDEX_DIM];
+        let mut rest = cell;
+        for (coord, by) in coords.iter_mut().zip(&self.by_strides).take(self.dim) {
             // Row-major strides, the last 1: the grid index on each axis by one division.
-            let (own, r) = by.div_rem(rest);
-            rest = r;
-            *limit = u32::from(*max_extent).saturating_sub(1).min(own) as u8;
+            (*coord, rest) = by.div_rem(rest);
         }
-        let mut pre = BoxPre {
-            index: self,
-            limits,
-            offsets: [0; MAX_INDEX_DIM],
-            offsets_plus_one: pack((0..self.dim).map(|_| 1)),
-            bucket_cell: cell,
-            bucket: &[],
-            done: false,
-        };
-        pre.bucket = pre.bucket();
-        pre
+        let last = self.dim - 1;
+        for class in &self.classes {
+            let limits = offset_limits(&class.extents, &coords);
+            self.for_each_row(cell, &limits, |row, _| {
+                let first = (row - limits[last]) as usize;
+                class.pairs[class.ptr[first] as usize..class.ptr[row as usize + 1] as usize]
+                    .iter()
+                    .for_each(|pair| f(*pair));
+            });
+        }
+        if let Some(mixed) = &self.mixed {
+            let limits = offset_limits(&mixed.max_extents, &coords);
+            self.for_each_row(cell, &limits, |row, offsets_plus_one| {
+                for entry in mixed.buckets(row - limits[last], row) {
+                    // The offset on the last axis, plus one, beside the row's.
+                    let offsets_plus_one = offsets_plus_one + ((row - entry.first + 1) << (8 * last));
+                    if holds(entry.extents, offsets_plus_one) {
+                        f(entry.pair);
+                    }
+                }
+            });
+        }
+    }
+
+    /// The pairs whose box holds `cell`, collected (for tests and inspection).
+    pub fn pairs(&self, cell: u32) -> Vec<u32> {
+        let mut pairs = Vec::new();
+        self.for_each_pair(cell, |pair| pairs.push(pair));
+        pairs
+    }
+
+    /// Calls `f(row, offsets plus one)` for every row `cell - sum_i o_i s_i` over the offsets
+    /// `o_i <= limits[i]` of the axes before the last, the one before it fastest, with those
+    /// offsets plus one packed for [`holds`] (0 on the last axis).
+    #[inline(always)]
+    fn for_each_row(&self, cell: u32, limits: &[u32; MAX_INDEX_DIM], mut f: impl FnMut(u32, u32)) {
+        let rows = self.dim - 1;
+        let (mut offsets, mut row) = ([0u32; MAX_INDEX_DIM], cell);
+        let mut offsets_plus_one = pack((0..rows).map(|_| 1));
+        'rows: loop {
+            f(row, offsets_plus_one);
+            // The odometer: the first axis from the back below its limit goes one further, the
+            // axes after it back to offset 0.
+            for i in (0..rows).rev() {
+                if offsets[i] < limits[i] {
+                    offsets[i] += 1;
+                    row -= self.strides[i];
+                    offsets_plus_one += 1 << (8 * i);
+                    continue 'rows;
+                }
+                row += offsets[i] * self.strides[i];
+                offsets_plus_one -= offsets[i] << (8 * i);
+                offsets[i] = 0;
+            }
+            return;
+        }
+    }
+
+    /// The number of box shapes with buckets of their own.
+    pub fn n_classes(&self) -> usize {
+        self.classes.len()
     }
 
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.ptr.len() * size_of::<u32>() + self.pairs.len() * size_of::<(u32, u32)>()
+        let classes: usize =
+            self.classes.iter().map(|c| (c.ptr.len() + c.pairs.len()) * size_of::<u32>()).sum();
+        let mixed = self.mixed.as_ref().map_or(0, MixedShapes::bytes);
+        classes + mixed
     }
 }
 
-/// The pairs leading to one cell: an odometer over the offsets, the bucket they point to, and the
-/// rest of that bucket.
-#[derive(Debug, Clone)]
-pub struct BoxPre<'a> {
-    index: &'a BoxPreIndex,
-    /// Per axis the largest offset read: one below the largest extent, and no further than the
-    /// grid's edge.
-    limits: [u8; MAX_INDEX_DIM],
-    offsets: [u8; MAX_INDEX_DIM],
-    /// The offsets plus one, packed for [`holds`].
-    offsets_plus_one: u32,
-    /// The cell `cell - offsets`, whose bucket is read.
-    bucket_cell: u32,
-    bucket: &'a [(u32, u32)],
-    done: bool,
+/// Turns the size of each bucket `c`, held at `ptr[c + 1]`, into its start, at the same place,
+/// and returns the number of pairs. The filling pass advances `ptr[c + 1]` through bucket `c`,
+/// after which bucket `c` is `ptr[c]..ptr[c + 1]`, with no second array of cursors.
+fn sizes_to_starts(ptr: &mut [u32]) -> usize {
+    let mut start = 0;
+    for p in ptr.iter_mut().skip(1) {
+        (*p, start) = (start, start + *p);
+    }
+    start as usize
 }
 
-impl<'a> BoxPre<'a> {
-    /// The pairs of the bucket of `bucket_cell`.
-    fn bucket(&self) -> &'a [(u32, u32)] {
-        let (ptr, b) = (&self.index.ptr, self.bucket_cell as usize);
-        &self.index.pairs[ptr[b] as usize..ptr[b + 1] as usize]
+/// The classes and the mixed buckets of the boxes of `D` axes, by a counting sort: one pass
+/// counts the shapes, one the buckets' sizes, one places the pairs.
+fn buckets<const D: usize>(
+    firsts: &[u32],
+    extents: &[u8],
+    n_cells: usize,
+    min_class_pairs: usize,
+) -> Option<(Vec<ShapeClass>, Option<MixedShapes>)> {
+    let boxes = || {
+        let (extents, _) = extents.as_chunks::<D>();
+        firsts.iter().zip(extents).enumerate().filter(|(_, (_, e))| e[0] != 0)
+    };
+    let shapes = ShapeCounts::of(boxes().map(|(_, (_, e))| *e))?;
+    let group = shapes.groups(min_class_pairs);
+    let mut classes: Vec<ShapeClass> = (shapes.shapes.iter().zip(&group))
+        .filter(|(_, g)| **g != MIXED)
+        .map(|((e, _), _)| {
+            let mut extents = [1; MAX_INDEX_DIM];
+            extents[..D].copy_from_slice(e);
+            ShapeClass { extents, ptr: vec![0; n_cells + 1], pairs: Vec::new() }
+        })
+        .collect();
+    let mut max_extents = [1u8; MAX_INDEX_DIM];
+    for ((e, _), _) in shapes.shapes.iter().zip(&group).filter(|(_, g)| **g == MIXED) {
+        max_extents.iter_mut().zip(e).for_each(|(m, e)| *m = (*m).max(*e));
     }
-
-    /// Advances the odometer (the last axis fastest) with the bucket cell and the packed offsets;
-    /// `false` past the last offsets.
-    fn next_offsets(&mut self) -> bool {
-        let index = self.index;
-        for i in (0..index.dim).rev() {
-            let (offset, stride) = (u32::from(self.offsets[i]), index.strides[i]);
-            if self.offsets[i] < self.limits[i] {
-                self.offsets[i] += 1;
-                self.bucket_cell -= stride;
-                self.offsets_plus_one += 1 << (8 * i);
-                return true;
+    let mut mixed = Vec::new();
+    for (pair, (first, e)) in boxes() {
+        match group[shapes.id(e)] {
+            MIXED => {
+                mixed.push(MixedPair { pair: pair as u32, first: *first, extents: pack(e.iter().copied()) })
             }
-            self.offsets[i] = 0;
-            self.bucket_cell += offset * stride;
-            self.offsets_plus_one -= offset << (8 * i);
+            class => classes[usize::from(class)].ptr[*first as usize + 1] += 1,
         }
-        false
     }
+    classes.iter_mut().for_each(|class| class.pairs = vec![0; sizes_to_starts(&mut class.ptr)]);
+    for (pair, (first, e)) in boxes() {
+        let class = group[shapes.id(e)];
+        if class != MIXED {
+            let class = &mut classes[usize::from(class)];
+            let at = &mut class.ptr[*first as usize + 1];
+            class.pairs[*at as usize] = pair as u32;
+            *at += 1;
+        }
+    }
+    let mixed = (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed));
+    Some((classes, mixed))
 }
 
-impl Iterator for BoxPre<'_> {
-    type Item = u32;
+/// The distinct box shapes of `D` axes of the admissible pairs and their counts.
+struct ShapeCounts<const D: usize> {
+    /// Each shape and its number of pairs, in the order first met.
+    shapes: Vec<([u8; D], usize)>,
+    /// The largest extent per axis, and each shape's position in `shapes` by the mixed-radix
+    /// number of its extents over them: `id_of[radix]`.
+    max_extents: [u8; D],
+    id_of: Vec<u8>,
+}
 
-    #[inline]
-    fn next(&mut self) -> Option<u32> {
-        loop {
-            while let Some((&(pair, extents), rest)) = self.bucket.split_first() {
-                self.bucket = rest;
-                if holds(extents, self.offsets_plus_one) {
-                    return Some(pair);
+impl<const D: usize> ShapeCounts<D> {
+    /// The shapes of the boxes, or `None` if a query would read more than
+    /// [`MAX_BUCKETS_PER_QUERY`] buckets (which also bounds the number of shapes).
+    fn of(boxes: impl Iterator<Item = [u8; D]>) -> Option<Self> {
+        let mut shapes: Vec<([u8; D], usize)> = Vec::new();
+        let mut last = 0;
+        for e in boxes {
+            // Neighbouring pairs mostly share a shape: try the last one first.
+            if shapes.get(last).is_some_and(|(s, _)| *s == e) {
+                shapes[last].1 += 1;
+                continue;
+            }
+            match shapes.iter().position(|(s, _)| *s == e) {
+                Some(k) => {
+                    shapes[k].1 += 1;
+                    last = k;
+                }
+                None if shapes.len() == MAX_BUCKETS_PER_QUERY => return None,
+                None => {
+                    shapes.push((e, 1));
+                    last = shapes.len() - 1;
                 }
             }
-            if self.done || !self.next_offsets() {
-                self.done = true;
-                return None;
-            }
-            self.bucket = self.bucket();
         }
+        let mut max_extents = [1u8; D];
+        for (s, _) in &shapes {
+            max_extents.iter_mut().zip(s).for_each(|(m, e)| *m = (*m).max(*e));
+        }
+        let buckets: usize = max_extents.iter().map(|e| usize::from(*e)).product();
+        if buckets > MAX_BUCKETS_PER_QUERY {
+            return None;
+        }
+        let mut counts = ShapeCounts { shapes, max_extents, id_of: vec![MIXED; buckets] };
+        for k in 0..counts.shapes.len() {
+            let radix = counts.radix(&counts.shapes[k].0);
+            counts.id_of[radix] = k as u8;
+        }
+        Some(counts)
     }
+
+    /// The mixed-radix number of a shape, below [`MAX_BUCKETS_PER_QUERY`].
+    #[inline(always)]
+    fn radix(&self, extents: &[u8; D]) -> usize {
+        (extents.iter().zip(&self.max_extents)).fold(0, |r, (e, m)| r * usize::from(*m) + usize::from(*e) - 1)
+    }
+
+    /// The position in `shapes` of a shape met by [`ShapeCounts::of`].
+    #[inline(always)]
+    fn id(&self, extents: &[u8; D]) -> usize {
+        usize::from(self.id_of[self.radix(extents)])
+    }
+
+    /// Per shape, its class (numbered in the order of `shapes`) if it has at least
+    /// `min_class_pairs` pairs, [`MIXED`] otherwise.
+    fn groups(&self, min_class_pairs: usize) -> Vec<u8> {
+        let mut n_classes = 0;
+        (self.shapes.iter())
+            .map(|(_, n)| {
+                if *n < min_class_pairs {
+                    return MIXED;
+                }
+                n_classes += 1;
+                n_classes - 1
+            })
+            .collect()
+    }
+}
+
+/// Per axis the largest offset a query reads: one below the extent, and no further than the
+/// grid's edge.
+#[inline(always)]
+fn offset_limits(extents: &[u8; MAX_INDEX_DIM], coords: &[u32; MAX_INDEX_DIM]) -> [u32; MAX_INDEX_DIM] {
+    std::array::from_fn(|i| (u32::from(extents[i]) - 1).min(coords[i]))
 }
 
 #[cfg(test)]
@@ -206,19 +434,58 @@ mod tests {
         })
     }
 
+    /// Every split of the shapes: all classes, the default, all mixed.
+    const SPLITS: [usize; 3] = [0, usize::MAX - 1, usize::MAX];
+
+    fn build_split(
+        firsts: &[u32],
+        extents: &[u8],
+        strides: &[u32],
+        shape: &[u32],
+        split: usize,
+    ) -> BoxPreIndex {
+        let n_cells = shape.iter().product::<u32>() as usize;
+        let min_class_pairs =
+            if split == usize::MAX - 1 { n_cells.div_ceil(CELLS_PER_CLASS_PAIR) } else { split };
+        BoxPreIndex::build_with(firsts, extents, strides, shape, min_class_pairs).expect("narrow")
+    }
+
+    fn sorted(mut pairs: Vec<u32>) -> Vec<u32> {
+        pairs.sort_unstable();
+        pairs
+    }
+
     #[test]
     fn hand_checked_pre_on_a_line_and_a_square() {
-        // A line of 6 cells; pair 0: cells 1-2, pair 1: inadmissible, pair 2: cell 2, pair 3: 2-4.
-        let index = BoxPreIndex::build(&[1, 0, 2, 2], &[2, 0, 1, 3], &[1], &[6]).expect("narrow");
-        let pre = |c| index.pairs(c).collect::<Vec<_>>();
-        assert_eq!(
-            (pre(0), pre(1), pre(2), pre(3), pre(5)),
-            (vec![], vec![0], vec![2, 3, 0], vec![3], vec![])
-        );
-        // A 3 x 3 grid (strides 3, 1); pair 0: the 2 x 2 box at (1, 1), pair 1: the 1 x 2 box at (0, 0).
-        let index = BoxPreIndex::build(&[4, 0], &[2, 2, 1, 2], &[3, 1], &[3, 3]).expect("narrow");
-        let pre = |c| index.pairs(c).collect::<Vec<_>>();
-        assert_eq!((pre(0), pre(1), pre(4), pre(8), pre(3)), (vec![1], vec![1], vec![0], vec![0], vec![]));
+        for split in SPLITS {
+            // A line of 6 cells; pair 0: cells 1-2, pair 1: inadmissible, pair 2: cell 2, pair 3: 2-4.
+            let index = build_split(&[1, 0, 2, 2], &[2, 0, 1, 3], &[1], &[6], split);
+            let pre = |c| sorted(index.pairs(c));
+            assert_eq!(
+                (pre(0), pre(1), pre(2), pre(3), pre(5)),
+                (vec![], vec![0], vec![0, 2, 3], vec![3], vec![]),
+                "split {split}"
+            );
+            // A 3 x 3 grid (strides 3, 1); pair 0: the 2 x 2 box at (1, 1), pair 1: the 1 x 2 box
+            // at (0, 0), pair 2: the 2 x 1 box at (0, 2).
+            let index = build_split(&[4, 0, 2], &[2, 2, 1, 2, 2, 1], &[3, 1], &[3, 3], split);
+            let pre = |c| sorted(index.pairs(c));
+            assert_eq!(
+                (pre(0), pre(1), pre(2), pre(4), pre(5), pre(8), pre(3)),
+                (vec![1], vec![1], vec![2], vec![0], vec![0, 2], vec![0], vec![]),
+                "split {split}"
+            );
+        }
+    }
+
+    #[test]
+    fn common_shapes_get_classes_and_rare_ones_share_the_mixed_buckets() {
+        // 8 cells on a line: three pairs of extent 2 (at least 8 / 4), one of extent 3.
+        let index = BoxPreIndex::build(&[0, 2, 4, 1], &[2, 2, 2, 3], &[1], &[8]).expect("narrow");
+        assert_eq!((index.n_classes(), index.mixed.is_some()), (1, true));
+        assert_eq!(sorted(index.pairs(2)), vec![1, 3]);
+        assert_eq!(sorted(index.pairs(3)), vec![1, 3]);
+        assert_eq!(sorted(index.pairs(4)), vec![2]);
     }
 
     #[test]
@@ -245,12 +512,14 @@ mod tests {
     }
 
     proptest::proptest! {
-        /// On random grids of 1 to 3 axes and random boxes inside them, the index's pre of every
-        /// cell is the set of pairs whose box holds it, each pair once.
+        /// On random grids of 1 to 3 axes, random boxes inside them and random splits of the
+        /// shapes into classes and mixed buckets, the index's pre of every cell is the set of
+        /// pairs whose box holds it, each pair once.
         #[test]
         fn pre_is_the_pairs_whose_box_holds_the_cell(
             shape in proptest::collection::vec(1u32..6, 1..4),
             boxes in proptest::collection::vec((0u32..1000, proptest::collection::vec(0u8..4, 3)), 0..40),
+            min_class_pairs in 0usize..12,
         ) {
             let dim = shape.len();
             let mut strides = vec![1u32; dim];
@@ -271,11 +540,11 @@ mod tests {
                 }
                 firsts.push(first);
             }
-            let index = BoxPreIndex::build(&firsts, &extents, &strides, &shape).expect("extents below 4");
+            let index =
+                BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs).expect("extents below 4");
             let n_cells: u32 = shape.iter().product();
             for cell in 0..n_cells {
-                let mut got: Vec<u32> = index.pairs(cell).collect();
-                got.sort_unstable();
+                let got = sorted(index.pairs(cell));
                 let expected: Vec<u32> = (0..firsts.len() as u32)
                     .filter(|p| {
                         let e = &extents[*p as usize * dim..(*p as usize + 1) * dim];

@@ -13,8 +13,8 @@ use crate::abstraction::inputs::InputId;
 use crate::abstraction::invariance::ClassMotions;
 use crate::abstraction::overapprox::{Overapproximation, Successors};
 use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
-use crate::abstraction::pre_index::{BoxPre, BoxPreIndex};
-use crate::abstraction::pre_lists::{self, PairIter, PairSink, PreLists, Transitions};
+use crate::abstraction::pre_index::BoxPreIndex;
+use crate::abstraction::pre_lists::{self, PairSink, PreLists, Transitions};
 use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
 use crate::model::LANES;
@@ -609,24 +609,6 @@ impl PreRelation {
     }
 }
 
-/// The pairs of one pre set, from either form.
-enum PrePairs<'a> {
-    Lists(PairIter<'a>),
-    Index(BoxPre<'a>),
-}
-
-impl Iterator for PrePairs<'_> {
-    type Item = u32;
-
-    #[inline]
-    fn next(&mut self) -> Option<u32> {
-        match self {
-            PrePairs::Lists(pairs) => pairs.next(),
-            PrePairs::Index(pairs) => pairs.next(),
-        }
-    }
-}
-
 /// The transition relation: posts per pair (for the controller and exports) and the pre relation
 /// (for the worklist fixed points).
 #[derive(Debug, Clone, PartialEq)]
@@ -859,18 +841,28 @@ impl Abstraction {
         (0..self.n_inputs as u32).map(InputId).filter(move |u| self.is_admissible(cell, *u))
     }
 
-    /// The pairs (cell, input) whose successors contain `succ`, each once: ascending by pair from
-    /// lists, bucket by bucket from an index (the fixed points do not depend on the order).
-    pub fn pre(&self, succ: CellId) -> impl Iterator<Item = (CellId, InputId)> + '_ {
+    /// Calls `f(cell, input)` for every pair whose successors contain `succ`, each once:
+    /// ascending by pair from lists, bucket by bucket from an index (the fixed points do not
+    /// depend on the order). By a callback, so that an index's runs are read in tight loops.
+    #[inline]
+    pub fn for_each_pre(&self, succ: CellId, mut f: impl FnMut(CellId, InputId)) {
         let by_inputs = DivU32::new(self.n_inputs.max(1) as u32);
-        let pairs = match &self.pre {
-            PreRelation::Index(index) => PrePairs::Index(index.pairs(succ.0)),
-            PreRelation::Lists(lists) => PrePairs::Lists(lists.pairs(succ.index())),
-        };
-        pairs.map(move |p| {
+        let pair = |p| {
             let (cell, input) = by_inputs.div_rem(p);
-            (CellId(cell), InputId(input))
-        })
+            f(CellId(cell), InputId(input));
+        };
+        match &self.pre {
+            PreRelation::Index(index) => index.for_each_pair(succ.0, pair),
+            PreRelation::Lists(lists) => lists.pairs(succ.index()).for_each(pair),
+        }
+    }
+
+    /// The pairs (cell, input) whose successors contain `succ`, in the order of
+    /// [`Abstraction::for_each_pre`], collected (for tests and inspection; the games use that).
+    pub fn pre(&self, succ: CellId) -> Vec<(CellId, InputId)> {
+        let mut pre = Vec::new();
+        self.for_each_pre(succ, |cell, input| pre.push((cell, input)));
+        pre
     }
 
     /// The cell of the nominal successor of a pair (the centre of its reach box), if known.
@@ -1075,12 +1067,13 @@ mod tests {
         let slabs = a.posts.slabs(a.n_cells);
         let lists = PreLists::encode(a.n_cells, &SlabbedPosts::new(&a.posts, &slabs), &slabs);
         for cell in 0..a.n_cells {
-            let mut from_index: Vec<u32> = index.pairs(cell as u32).collect();
+            let mut from_index = index.pairs(cell as u32);
             from_index.sort_unstable();
             let from_lists: Vec<u32> = lists.pairs(cell).collect();
             assert_eq!(from_index, from_lists, "cell {cell}");
         }
         assert!(a.n_transitions() > 100_000);
+        assert!(index.n_classes() >= 1, "a real world's common shapes have classes");
     }
 
     /// The linear pass over admissibility visits every pair once, in pair order, and agrees

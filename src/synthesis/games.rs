@@ -148,11 +148,11 @@ fn propagate_losing(
         if popped.is_multiple_of(1024) {
             crate::interrupt::check(STAGE)?;
         }
-        for (cell, input) in abstraction.pre(bad) {
+        abstraction.for_each_pre(bad, |cell, input| {
             if lose(cell, input) {
                 losing.push(cell);
             }
-        }
+        });
     }
     crate::interrupt::check(STAGE)
 }
@@ -231,10 +231,10 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Resu
     while let Some(succ) = queue.pop_front() {
         crate::interrupt::check(STAGE)?;
         let v = value[succ.index()].unwrap_or(0);
-        for (cell, input) in abstraction.pre(succ) {
+        abstraction.for_each_pre(succ, |cell, input| {
             let c = cell.index();
             if settled.contains(c) {
-                continue;
+                return;
             }
             let pair = c * n_inputs + input.index();
             remaining[pair] -= 1;
@@ -243,7 +243,7 @@ pub fn reach(abstraction: &Abstraction, target: &[bool], avoid: &[bool]) -> Resu
                 settled.insert(c);
                 queue.push_back(cell);
             }
-        }
+        });
     }
     Ok(value)
 }
@@ -257,14 +257,14 @@ pub fn plan_distance(abstraction: &Abstraction, target: &[bool], avoid: &[bool])
     while let Some(succ) = queue.pop_front() {
         crate::interrupt::check(STAGE)?;
         let v = value[succ.index()].unwrap_or(0);
-        for (cell, _) in abstraction.pre(succ) {
+        abstraction.for_each_pre(succ, |cell, _| {
             let c = cell.index();
             if !settled.contains(c) {
                 value[c] = Some(v + 1);
                 settled.insert(c);
                 queue.push_back(cell);
             }
-        }
+        });
     }
     Ok(value)
 }
