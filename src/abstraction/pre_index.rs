@@ -14,6 +14,8 @@
 //! [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each transition twice (DC-DC:
 //! 932,918 admissible pairs against 3,782,927 transitions).
 
+use rayon::prelude::*;
+
 use crate::math::DivU32;
 
 /// The most axes an index serves: a pair's extents are packed into one `u32` beside it.
@@ -288,18 +290,17 @@ fn sizes_to_starts(ptr: &mut [u32]) -> usize {
 }
 
 /// The classes and the mixed buckets of the boxes of `D` axes, by a counting sort: one pass
-/// counts the shapes, one the buckets' sizes, one places the pairs.
+/// counts the shapes, one the buckets' sizes, one places the pairs. The last two run in parallel
+/// over ranges of buckets (cells), each task reading every pair and keeping those of its range,
+/// so the index does not depend on the number of threads.
 fn buckets<const D: usize>(
     firsts: &[u32],
     extents: &[u8],
     n_cells: usize,
     min_class_pairs: usize,
 ) -> Option<(Vec<ShapeClass>, Option<MixedShapes>)> {
-    let boxes = || {
-        let (extents, _) = extents.as_chunks::<D>();
-        firsts.iter().zip(extents).enumerate().filter(|(_, (_, e))| e[0] != 0)
-    };
-    let shapes = ShapeCounts::of(boxes().map(|(_, (_, e))| *e))?;
+    let (extents, _) = extents.as_chunks::<D>();
+    let shapes = ShapeCounts::of(extents)?;
     let group = shapes.groups(min_class_pairs);
     let mut classes: Vec<ShapeClass> = (shapes.shapes.iter().zip(&group))
         .filter(|(_, g)| **g != MIXED)
@@ -313,27 +314,101 @@ fn buckets<const D: usize>(
     for ((e, _), _) in shapes.shapes.iter().zip(&group).filter(|(_, g)| **g == MIXED) {
         max_extents.iter_mut().zip(e).for_each(|(m, e)| *m = (*m).max(*e));
     }
-    let mut mixed = Vec::new();
-    for (pair, (first, e)) in boxes() {
-        match group[shapes.id(e)] {
-            MIXED => {
-                mixed.push(MixedPair { pair: pair as u32, first: *first, extents: pack(e.iter().copied()) })
+    let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
+    let n_ranges = n_cells.div_ceil(range_len);
+    // The admissible pairs whose bucket is in the range starting at `lo`, with their class.
+    let pairs_from = |lo: usize| {
+        (firsts.iter().zip(extents).enumerate())
+            .filter(move |(_, (first, e))| e[0] != 0 && (lo..lo + range_len).contains(&(**first as usize)))
+            .map(|(pair, (first, e))| (pair as u32, *first as usize, e, group[shapes.id(e)]))
+    };
+    let counts = by_range(n_ranges, classes.iter_mut().map(|class| class.ptr[1..].chunks_mut(range_len)));
+    let mixed: Vec<Vec<MixedPair>> = (counts.into_par_iter().enumerate())
+        .map(|(t, mut sizes)| {
+            let (lo, mut mixed) = (t * range_len, Vec::new());
+            for (pair, first, e, class) in pairs_from(lo) {
+                match class {
+                    MIXED => {
+                        mixed.push(MixedPair { pair, first: first as u32, extents: pack(e.iter().copied()) })
+                    }
+                    class => sizes[usize::from(class)][first - lo] += 1,
+                }
             }
-            class => classes[usize::from(class)].ptr[*first as usize + 1] += 1,
-        }
-    }
-    classes.iter_mut().for_each(|class| class.pairs = vec![0; sizes_to_starts(&mut class.ptr)]);
-    for (pair, (first, e)) in boxes() {
-        let class = group[shapes.id(e)];
-        if class != MIXED {
-            let class = &mut classes[usize::from(class)];
-            let at = &mut class.ptr[*first as usize + 1];
-            class.pairs[*at as usize] = pair as u32;
+            mixed
+        })
+        .collect();
+    classes.par_iter_mut().for_each(|class| class.pairs = vec![0; sizes_to_starts(&mut class.ptr)]);
+    let fills = by_range(n_ranges, classes.iter_mut().map(|class| class.ranges(range_len).into_iter()));
+    (fills.into_par_iter().enumerate()).for_each(|(t, mut fills)| {
+        for (pair, first, _, class) in pairs_from(t * range_len).filter(|p| p.3 != MIXED) {
+            let (cursors, pairs, base) = &mut fills[usize::from(class)];
+            let at = &mut cursors[first - t * range_len];
+            pairs[(*at - *base) as usize] = pair;
             *at += 1;
         }
-    }
+    });
+    // Each bucket lies in one range: the concatenation keeps each bucket in pair order.
+    let mixed: Vec<MixedPair> = mixed.concat();
     let mixed = (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed));
     Some((classes, mixed))
+}
+
+/// Per range of buckets, one part of each class: `per_class` yields, per class, its parts range
+/// by range, `n_ranges` of them (a range gets a task even without classes: its mixed pairs).
+fn by_range<P>(n_ranges: usize, per_class: impl Iterator<Item = impl Iterator<Item = P>>) -> Vec<Vec<P>> {
+    let mut by_range: Vec<Vec<P>> = (0..n_ranges).map(|_| Vec::new()).collect();
+    for parts in per_class {
+        by_range.iter_mut().zip(parts).for_each(|(range, part)| range.push(part));
+    }
+    by_range
+}
+
+impl ShapeClass {
+    /// Per range of `range_len` buckets, the cursors of its buckets (their starts, which the
+    /// filling pass advances to their ends), its part of `pairs`, and where that part starts.
+    fn ranges(&mut self, range_len: usize) -> Vec<(&mut [u32], &mut [u32], u32)> {
+        let mut rest: &mut [u32] = &mut self.pairs;
+        let end = rest.len() as u32;
+        let mut ranges = Vec::new();
+        let mut cursors = self.ptr[1..].chunks_mut(range_len).peekable();
+        while let Some(range) = cursors.next() {
+            // A range's pairs end where the next range's start: at its first bucket's cursor.
+            let (start, next) = (range[0], cursors.peek().map_or(end, |next| next[0]));
+            let (part, after) = std::mem::take(&mut rest).split_at_mut((next - start) as usize);
+            rest = after;
+            ranges.push((range, part, start));
+        }
+        ranges
+    }
+}
+
+/// The shapes of the admissible boxes of a chunk of pairs and their counts, in the order first
+/// met; `None` above [`MAX_BUCKETS_PER_QUERY`] shapes.
+fn histogram<const D: usize>(extents: &[[u8; D]]) -> Option<Vec<([u8; D], usize)>> {
+    let mut shapes = Vec::new();
+    let mut last = 0;
+    for e in extents.iter().filter(|e| e[0] != 0) {
+        // Neighbouring pairs mostly share a shape: try the last one first.
+        match shapes.get_mut(last) {
+            Some((s, n)) if s == e => *n += 1,
+            _ => last = add_shape(&mut shapes, *e, 1)?,
+        }
+    }
+    Some(shapes)
+}
+
+/// Adds `n` pairs of shape `e` to the counts and returns its position; `None` if it would be
+/// shape number [`MAX_BUCKETS_PER_QUERY`] + 1.
+fn add_shape<const D: usize>(shapes: &mut Vec<([u8; D], usize)>, e: [u8; D], n: usize) -> Option<usize> {
+    if let Some(k) = shapes.iter().position(|(s, _)| *s == e) {
+        shapes[k].1 += n;
+        return Some(k);
+    }
+    if shapes.len() == MAX_BUCKETS_PER_QUERY {
+        return None;
+    }
+    shapes.push((e, n));
+    Some(shapes.len() - 1)
 }
 
 /// The distinct box shapes of `D` axes of the admissible pairs and their counts.
@@ -347,29 +422,18 @@ struct ShapeCounts<const D: usize> {
 }
 
 impl<const D: usize> ShapeCounts<D> {
-    /// The shapes of the boxes, or `None` if a query would read more than
+    /// The shapes of the admissible boxes (extents 0: inadmissible), counted in parallel over
+    /// chunks of pairs merged in order, or `None` if a query would read more than
     /// [`MAX_BUCKETS_PER_QUERY`] buckets (which also bounds the number of shapes).
-    fn of(boxes: impl Iterator<Item = [u8; D]>) -> Option<Self> {
-        let mut shapes: Vec<([u8; D], usize)> = Vec::new();
-        let mut last = 0;
-        for e in boxes {
-            // Neighbouring pairs mostly share a shape: try the last one first.
-            if shapes.get(last).is_some_and(|(s, _)| *s == e) {
-                shapes[last].1 += 1;
-                continue;
-            }
-            match shapes.iter().position(|(s, _)| *s == e) {
-                Some(k) => {
-                    shapes[k].1 += 1;
-                    last = k;
+    fn of(extents: &[[u8; D]]) -> Option<Self> {
+        let chunk = extents.len().div_ceil(rayon::current_num_threads()).max(1);
+        let shapes =
+            (extents.par_chunks(chunk).map(histogram)).try_reduce(Vec::new, |mut shapes, more| {
+                for (e, n) in more {
+                    add_shape(&mut shapes, e, n)?;
                 }
-                None if shapes.len() == MAX_BUCKETS_PER_QUERY => return None,
-                None => {
-                    shapes.push((e, 1));
-                    last = shapes.len() - 1;
-                }
-            }
-        }
+                Some(shapes)
+            })?;
         let mut max_extents = [1u8; D];
         for (s, _) in &shapes {
             max_extents.iter_mut().zip(s).for_each(|(m, e)| *m = (*m).max(*e));
@@ -511,10 +575,21 @@ mod tests {
         }
     }
 
+    /// Thread pools of one and three threads: the index must not depend on the count.
+    fn pools() -> &'static (rayon::ThreadPool, rayon::ThreadPool) {
+        static POOLS: std::sync::OnceLock<(rayon::ThreadPool, rayon::ThreadPool)> =
+            std::sync::OnceLock::new();
+        POOLS.get_or_init(|| {
+            let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().expect("a pool");
+            (pool(1), pool(3))
+        })
+    }
+
     proptest::proptest! {
         /// On random grids of 1 to 3 axes, random boxes inside them and random splits of the
         /// shapes into classes and mixed buckets, the index's pre of every cell is the set of
-        /// pairs whose box holds it, each pair once.
+        /// pairs whose box holds it, each pair once, and the index is the same on the default
+        /// pool as on 1 and 3 threads.
         #[test]
         fn pre_is_the_pairs_whose_box_holds_the_cell(
             shape in proptest::collection::vec(1u32..6, 1..4),
@@ -540,8 +615,11 @@ mod tests {
                 }
                 firsts.push(first);
             }
-            let index =
-                BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs).expect("extents below 4");
+            let build = || BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs);
+            let index = build().expect("extents below 4");
+            let (one, three) = pools();
+            proptest::prop_assert_eq!(one.install(build), Some(index.clone()), "on one thread");
+            proptest::prop_assert_eq!(three.install(build), Some(index.clone()), "on three threads");
             let n_cells: u32 = shape.iter().product();
             for cell in 0..n_cells {
                 let got = sorted(index.pairs(cell));
