@@ -181,15 +181,12 @@ pub fn fingerprint(world: &World) -> String {
 /// Reads an exported controller (`run --controller`) for the world's model, instead of
 /// synthesizing one; errors name the file.
 pub fn load_controller(world: &World, built: &Built<'_>, file: &std::path::Path) -> Result<Controller> {
-    let spec = world_spec(world)?;
+    // A controller runs against the world's specification: without one, the same error as `synth`.
+    world_spec(world)?;
     let text = std::fs::read_to_string(file).map_err(|e| {
         Error::invalid(file.display().to_string(), format!("cannot read the controller: {e}"))
     })?;
-    let avoid = match built.time_delay() {
-        None => spec.rounded.avoid.clone(),
-        Some(m) => m.lift(&spec.rounded.avoid),
-    };
-    Controller::import_json(&text, &fingerprint(world), built.store().n_cells(), avoid).map_err(|e| match e {
+    Controller::import_json(&text, &fingerprint(world), built.store().n_cells()).map_err(|e| match e {
         Error::InvalidParameter { message, .. } => {
             Error::invalid(file.display().to_string(), format!("the controller {message}"))
         }

@@ -126,8 +126,6 @@ pub struct Controller {
     pub repeat: bool,
     /// The modes, in the order they are visited.
     pub stages: Vec<Stage>,
-    /// Cells that are never entered.
-    pub avoid: CellMask,
     /// Outer iterations of the repeat fixed point (1 without repeat).
     pub iterations: usize,
     /// Games solved ([`SynthesisStats::games`]).
@@ -233,7 +231,6 @@ impl Controller {
                 safety: true,
                 repeat: false,
                 stages: vec![stage],
-                avoid: spec.avoid.clone(),
                 iterations: 1,
                 games: 1,
                 synth_secs: start.elapsed().as_secs_f64(),
@@ -281,7 +278,6 @@ impl Controller {
             safety: false,
             repeat: spec.repeat,
             stages,
-            avoid: spec.avoid.clone(),
             iterations,
             games,
             synth_secs: start.elapsed().as_secs_f64(),
@@ -501,9 +497,8 @@ struct ExportCell {
 impl Controller {
     /// A controller read back from its export (`run --controller`): the export must verify
     /// ([`crate::output::verify_export`]: format, version, checksum), the world's fingerprint
-    /// must match, and every node must be one of the model's `n_nodes`. The avoid set is the
-    /// world's (the export does not carry it).
-    pub fn import_json(text: &str, fingerprint: &str, n_nodes: usize, avoid: CellMask) -> Result<Controller> {
+    /// must match, and every node must be one of the model's `n_nodes`.
+    pub fn import_json(text: &str, fingerprint: &str, n_nodes: usize) -> Result<Controller> {
         let header = crate::output::verify_export(text).map_err(|e| Error::invalid("controller", e))?;
         if header.format != FORMAT {
             return Err(Error::invalid(
@@ -533,7 +528,6 @@ impl Controller {
             safety: doc.safety,
             repeat: doc.repeat,
             stages,
-            avoid,
             iterations: 0,
             games: 0,
             synth_secs: 0.0,
@@ -692,14 +686,13 @@ mod tests {
         let mut out = Vec::new();
         c.export_json(&mut out, &g, &inputs(), &labels).expect("export");
         let text = String::from_utf8(out).expect("utf-8");
-        let back = Controller::import_json(&text, "abc", 6, vec![false; 6]).expect("import");
+        let back = Controller::import_json(&text, "abc", 6).expect("import");
         assert_eq!(back.stages, c.stages);
         assert_eq!((back.kind, back.safety, back.repeat), (c.kind, c.safety, c.repeat));
-        assert!(Controller::import_json(&text, "abd", 6, vec![false; 6]).is_err());
-        assert!(Controller::import_json(&text, "abc", 3, vec![false; 3]).is_err(), "node 4 of 3");
-        let import = |text: &str| {
-            Controller::import_json(text, "abc", 6, vec![false; 6]).map(|_| ()).map_err(|e| e.to_string())
-        };
+        assert!(Controller::import_json(&text, "abd", 6).is_err());
+        assert!(Controller::import_json(&text, "abc", 3).is_err(), "node 4 of 3");
+        let import =
+            |text: &str| Controller::import_json(text, "abc", 6).map(|_| ()).map_err(|e| e.to_string());
         let message = import(&text.replace("\"version\":2", "\"version\":3")).expect_err("version");
         assert!(message.contains("version 3; this symbench reads version 2"), "{message}");
         let message = import(&text[..text.len() / 2]).expect_err("truncated");
