@@ -134,9 +134,20 @@ impl MixedShapes {
         (self.occupied_before[word] + below.count_ones()) as usize
     }
 
-    /// The pairs of the buckets of the cells `first..=last`, which lie side by side.
+    /// The pairs of the buckets of the cells `first..=last` (fewer than 64), which lie side by
+    /// side. Most such runs are empty: one look at the bitmap settles them without a rank.
     #[inline(always)]
     fn buckets(&self, first: u32, last: u32) -> &[MixedPair] {
+        let (first_word, last_word) = (first as usize / 64, last as usize / 64);
+        let (from_first, to_last) = (!0u64 << (first % 64), !0u64 >> (63 - last % 64));
+        let occupied = if first_word == last_word {
+            self.occupied[first_word] & from_first & to_last
+        } else {
+            self.occupied[first_word] & from_first | self.occupied[last_word] & to_last
+        };
+        if occupied == 0 {
+            return &[];
+        }
         &self.pairs[self.starts[self.rank(first)] as usize..self.starts[self.rank(last + 1)] as usize]
     }
 
