@@ -77,18 +77,18 @@ fn safety_by_bits<B: InputBits>(
     is_safe: impl Fn(usize) -> bool,
 ) -> Result<CellMask> {
     let none = B::default();
-    let mut candidates = Vec::with_capacity(abstraction.n_cells());
-    let mut losing = Vec::new();
-    // One linear pass over the store, cell by cell: the candidates start as the admissible
-    // inputs of the safe cells, and the cells without any are losing.
+    let mut candidates = vec![none; abstraction.n_cells()];
+    // One linear pass over the store, cell by cell and without a branch: the candidates start as
+    // the admissible inputs of the safe cells. Then the cells without any are losing.
+    let mut cell = 0;
     abstraction.for_each_cell_admissible_bits(|admissible| {
-        let cell = candidates.len();
-        let bits = if is_safe(cell) { B::from_low_bits(admissible) } else { none };
-        if bits == none {
-            losing.push(CellId(cell as u32));
-        }
-        candidates.push(bits);
+        let safe = 0u64.wrapping_sub(u64::from(is_safe(cell)));
+        candidates[cell] = B::from_low_bits(admissible & safe);
+        cell += 1;
     });
+    let losing =
+        (candidates.iter().enumerate()).filter(|(_, bits)| **bits == none).map(|(c, _)| CellId(c as u32));
+    let losing = losing.collect();
     propagate_losing(abstraction, losing, |cell, input| {
         let bits = &mut candidates[cell.index()];
         let had = bits.has(input.index());
