@@ -18,7 +18,7 @@ const STAGE: &str = "synthesis";
 /// some admissible input keeps every successor in the set forever. `safe` is Z.
 ///
 /// Each cell keeps its candidate inputs (admissible, not yet leading outside); a cell whose last
-/// candidate goes is losing and waits on a stack, and each of its pre-list pairs loses its input.
+/// candidate goes is losing and waits on a stack, and each pair of its pre set loses its input.
 /// The fixed point does not depend on the order in which losing cells are processed. Up to 64
 /// inputs the candidates are the bits of one integer per cell, the narrowest that holds them
 /// (DC-DC's 2 inputs: one byte per cell); above, a flag per pair and a count per cell.
