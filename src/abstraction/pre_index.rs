@@ -312,19 +312,21 @@ fn buckets<const D: usize>(
 ) -> Option<(Vec<ShapeClass>, Option<MixedShapes>)> {
     let (extents, _) = extents.as_chunks::<D>();
     let shapes = ShapeCounts::of(extents)?;
-    let group = shapes.groups(min_class_pairs);
-    let mut classes: Vec<ShapeClass> = (shapes.shapes.iter().zip(&group))
-        .filter(|(_, g)| **g != MIXED)
-        .map(|((e, _), _)| {
+    // Per shape, its class (a shape of at least `min_class_pairs` pairs) or MIXED; the largest
+    // extents of the mixed shapes.
+    let (mut classes, mut max_extents) = (Vec::new(), [1u8; MAX_INDEX_DIM]);
+    let group: Vec<u8> = (shapes.shapes.iter())
+        .map(|(e, n)| {
+            if *n < min_class_pairs {
+                max_extents.iter_mut().zip(e).for_each(|(m, e)| *m = (*m).max(*e));
+                return MIXED;
+            }
             let mut extents = [1; MAX_INDEX_DIM];
             extents[..D].copy_from_slice(e);
-            ShapeClass { extents, ptr: vec![0; n_cells + 1], pairs: Vec::new() }
+            classes.push(ShapeClass { extents, ptr: vec![0; n_cells + 1], pairs: Vec::new() });
+            (classes.len() - 1) as u8
         })
         .collect();
-    let mut max_extents = [1u8; MAX_INDEX_DIM];
-    for ((e, _), _) in shapes.shapes.iter().zip(&group).filter(|(_, g)| **g == MIXED) {
-        max_extents.iter_mut().zip(e).for_each(|(m, e)| *m = (*m).max(*e));
-    }
     let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
     let n_ranges = n_cells.div_ceil(range_len);
     // The admissible pairs whose bucket is in the range starting at `lo`, with their class.
@@ -472,21 +474,6 @@ impl<const D: usize> ShapeCounts<D> {
     fn id(&self, extents: &[u8; D]) -> usize {
         usize::from(self.id_of[self.radix(extents)])
     }
-
-    /// Per shape, its class (numbered in the order of `shapes`) if it has at least
-    /// `min_class_pairs` pairs, [`MIXED`] otherwise.
-    fn groups(&self, min_class_pairs: usize) -> Vec<u8> {
-        let mut n_classes = 0;
-        (self.shapes.iter())
-            .map(|(_, n)| {
-                if *n < min_class_pairs {
-                    return MIXED;
-                }
-                n_classes += 1;
-                n_classes - 1
-            })
-            .collect()
-    }
 }
 
 /// Per axis the largest offset a query reads: one below the extent, and no further than the
@@ -509,20 +496,24 @@ mod tests {
         })
     }
 
-    /// Every split of the shapes: all classes, the default, all mixed.
-    const SPLITS: [usize; 3] = [0, usize::MAX - 1, usize::MAX];
+    /// Every split of the shapes, as the least pairs of a class: all classes, the default
+    /// (`None`), all mixed.
+    const SPLITS: [Option<usize>; 3] = [Some(0), None, Some(usize::MAX)];
 
     fn build_split(
         firsts: &[u32],
         extents: &[u8],
         strides: &[u32],
         shape: &[u32],
-        split: usize,
+        split: Option<usize>,
     ) -> BoxPreIndex {
-        let n_cells = shape.iter().product::<u32>() as usize;
-        let min_class_pairs =
-            if split == usize::MAX - 1 { n_cells.div_ceil(CELLS_PER_CLASS_PAIR) } else { split };
-        BoxPreIndex::build_with(firsts, extents, strides, shape, min_class_pairs).expect("narrow")
+        match split {
+            None => BoxPreIndex::build(firsts, extents, strides, shape),
+            Some(min_class_pairs) => {
+                BoxPreIndex::build_with(firsts, extents, strides, shape, min_class_pairs)
+            }
+        }
+        .expect("narrow")
     }
 
     fn sorted(mut pairs: Vec<u32>) -> Vec<u32> {
@@ -539,7 +530,7 @@ mod tests {
             assert_eq!(
                 (pre(0), pre(1), pre(2), pre(3), pre(5)),
                 (vec![], vec![0], vec![0, 2, 3], vec![3], vec![]),
-                "split {split}"
+                "split {split:?}"
             );
             // A 3 x 3 grid (strides 3, 1); pair 0: the 2 x 2 box at (1, 1), pair 1: the 1 x 2 box
             // at (0, 0), pair 2: the 2 x 1 box at (0, 2).
@@ -548,7 +539,7 @@ mod tests {
             assert_eq!(
                 (pre(0), pre(1), pre(2), pre(4), pre(5), pre(8), pre(3)),
                 (vec![1], vec![1], vec![2], vec![0], vec![0, 2], vec![0], vec![]),
-                "split {split}"
+                "split {split:?}"
             );
         }
     }
