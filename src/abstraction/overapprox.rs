@@ -511,21 +511,26 @@ impl<'a> Overapproximation<'a> {
         Ok(())
     }
 
-    /// [`Overapproximation::successors`] of the box `[lo, hi]` on a partition without zoom cells,
-    /// without allocating: the grid index range of each axis into `out`, or `false` if the input
-    /// is inadmissible.
-    pub fn successor_grid_box(&self, lo: &[f64], hi: &[f64], out: &mut [(usize, usize)]) -> bool {
-        let inside = (0..lo.len()).all(|i| self.domain.lo[i] <= lo[i] && hi[i] <= self.domain.hi[i]);
+    /// [`Overapproximation::successors`] of the box `[lo, hi]` of `D` axes on a partition without
+    /// zoom cells, without allocating: the grid index range of each axis, or `None` if the input
+    /// is inadmissible. The axes are a constant so that the build's hot loop unrolls.
+    #[inline(always)]
+    pub fn successor_grid_box<const D: usize>(
+        &self,
+        lo: &[f64; D],
+        hi: &[f64; D],
+    ) -> Option<[(usize, usize); D]> {
+        let (domain, axes) = (&self.domain, &self.partition.axes()[..D]);
+        let inside =
+            (0..D).fold(true, |inside, i| inside & (domain.lo[i] <= lo[i]) & (hi[i] <= domain.hi[i]));
         if self.params.overflow == Overflow::Inadmissible && !inside {
-            return false;
+            return None;
         }
-        for (i, axis) in self.partition.axes().iter().enumerate() {
-            match axis.cells_meeting(lo[i], hi[i]) {
-                Some(range) => out[i] = range,
-                None => return false,
-            }
+        let mut range = [(0, 0); D];
+        for i in 0..D {
+            range[i] = axes[i].cells_meeting(lo[i], hi[i])?;
         }
-        true
+        Some(range)
     }
 
     /// The successor cells of a reach box under the overflow semantics.

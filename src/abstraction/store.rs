@@ -19,6 +19,7 @@ use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
 use crate::model::LANES;
 use crate::space::grid::{Cell, CellId, GridCell, Partition};
+use crate::space::quantize::Axis;
 
 /// The largest number of (cell, input) pairs an abstraction may have: about 30 bytes of row
 /// pointers and counters per pair, so 2^28 pairs stay within the memory of a 24 GB machine even
@@ -49,10 +50,29 @@ const BYTES_PER_PAIR: f64 = 24.0;
 const BYTES_PER_TRANSITION_BOXES: f64 = 3.0;
 const BYTES_PER_TRANSITION_LISTS: f64 = 12.0;
 /// Whether a build on the partition stores its posts as boxes: a product grid (no zoom cells) of
-/// at most [`MAX_BOX_DIM`] axes.
+/// 1 to [`MAX_BOX_DIM`] axes.
 fn stores_boxes(partition: &Partition) -> bool {
-    partition.refined().is_empty() && partition.dim() <= MAX_BOX_DIM
+    partition.refined().is_empty() && (1..=MAX_BOX_DIM).contains(&partition.dim())
 }
+
+/// Evaluates `$call` with the constant `$d` set to `$dim`, from 1 to [`MAX_BOX_DIM`]: the box
+/// store's loops over the axes unroll.
+macro_rules! with_box_dim {
+    ($dim:expr, $d:ident => $call:expr) => {
+        with_box_dim!(@arms $dim, $d, $call, 1 2 3 4 5 6 7 8)
+    };
+    (@arms $dim:expr, $d:ident, $call:expr, $($n:literal)*) => {
+        match $dim {
+            $($n => {
+                const $d: usize = $n;
+                $call
+            })*
+            dim => unreachable!("a box store has 1 to {MAX_BOX_DIM} axes, not {dim}"),
+        }
+    };
+}
+
+const _: () = assert!(MAX_BOX_DIM == 8, "with_box_dim! lists the dimensions 1 to 8");
 
 /// Cells whose successors are counted to estimate the mean before the build.
 const ESTIMATE_CELLS: usize = 64;
@@ -210,31 +230,48 @@ impl Row {
 
     /// Appends the successor box of the reach box `[lo, hi]` (in input order) of the cell whose
     /// grid index per axis is `own`, allocating nothing.
-    fn push_grid_box(&mut self, over: &Overapproximation<'_>, own: &[usize], lo: &[f64], hi: &[f64]) {
-        let partition = over.partition();
-        let dim = lo.len();
-        let mut range = [(0usize, 0usize); MAX_BOX_DIM];
-        if !over.successor_grid_box(lo, hi, &mut range[..dim]) {
-            return self.push_inadmissible(dim, true);
-        }
-        let strides = partition.strides();
-        self.firsts.push((0..dim).map(|i| range[i].0 * strides[i]).sum::<usize>() as u32);
-        let successors = range[..dim].iter().map(|(lo, hi)| hi - lo + 1).product();
-        let self_loop = range[..dim].iter().zip(own).all(|((lo, hi), j)| lo <= j && j <= hi);
-        self.counts_so_far.add_pair(successors, self_loop);
-        for (lo, hi) in &range[..dim] {
+    #[inline(always)]
+    fn push_grid_box<const D: usize>(
+        &mut self,
+        over: &Overapproximation<'_>,
+        own: &[usize; D],
+        lo: &[f64; D],
+        hi: &[f64; D],
+    ) {
+        let Some(range) = over.successor_grid_box::<D>(lo, hi) else {
+            return self.push_inadmissible(D, true);
+        };
+        let strides = &over.partition().strides()[..D];
+        let (mut first, mut successors, mut self_loop) = (0, 1, true);
+        let mut extents = [0u8; D];
+        for i in 0..D {
+            let (lo, hi) = range[i];
             let extent = hi - lo + 1;
+            first += lo * strides[i];
+            successors *= extent;
+            self_loop &= (lo <= own[i]) & (own[i] <= hi);
             self.too_wide |= extent > usize::from(u8::MAX);
-            self.extents.push(extent.min(usize::from(u8::MAX)) as u8);
+            extents[i] = extent.min(usize::from(u8::MAX)) as u8;
         }
+        self.firsts.push(first as u32);
+        self.extents.extend_from_slice(&extents);
+        self.counts_so_far.add_pair(successors, self_loop);
         if self.keep_nominal {
-            let mut centre = [0.0f64; MAX_BOX_DIM];
-            for i in 0..dim {
-                centre[i] = 0.5 * (lo[i] + hi[i]);
-            }
-            self.nominal.push(partition.cell_of(&centre[..dim]).map_or(NO_CELL, |c| c.0));
+            let centre: [f64; D] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
+            self.nominal.push(over.partition().cell_of(&centre).map_or(NO_CELL, |c| c.0));
         }
     }
+
+    /// [`Row::push_grid_box`] for a box of `lo.len()` axes.
+    fn push_grid_box_of(&mut self, over: &Overapproximation<'_>, own: &[usize], lo: &[f64], hi: &[f64]) {
+        with_box_dim!(lo.len(), D => self.push_grid_box::<D>(over, as_array(own), as_array(lo), as_array(hi)));
+    }
+}
+
+/// The first `D` elements of `slice` as an array.
+#[inline(always)]
+fn as_array<T, const D: usize>(slice: &[T]) -> &[T; D] {
+    slice[..D].try_into().expect("at least D elements")
 }
 
 /// Appends the successors of one cell under every input to `row`: each reach box from the
@@ -260,7 +297,7 @@ fn build_row(
                     let centre = start[i] + displacement[i];
                     (lo[i], hi[i]) = (centre - radius[i], centre + radius[i]);
                 }
-                row.push_grid_box(over, own, &lo[..dim], &hi[..dim]);
+                row.push_grid_box_of(over, own, &lo[..dim], &hi[..dim]);
             }
             (Some((classes, class, start)), false) => {
                 let (displacement, radius) = classes.motion(*class, input);
@@ -269,7 +306,7 @@ fn build_row(
             }
             (None, true) => {
                 over.reach_bounds(cell, input, rk4, &mut lo[..dim], &mut hi[..dim])?;
-                row.push_grid_box(over, own, &lo[..dim], &hi[..dim]);
+                row.push_grid_box_of(over, own, &lo[..dim], &hi[..dim]);
             }
             (None, false) => row.push_list(over, cell.id, &over.reach_box(cell, input, rk4)?),
         }
@@ -327,14 +364,45 @@ fn build_group(
     {
         over.reach_bounds_lanes(cells, input, rk4, lo, hi)?;
     }
+    with_box_dim!(dim, D => push_group::<D>(over, cells, n_inputs, (lo, hi), row));
+    Ok(())
+}
+
+/// The boxes of a group of cells of `D` axes, from their reach boxes `[input][lane][axis]`.
+fn push_group<const D: usize>(
+    over: &Overapproximation<'_>,
+    cells: &[Cell],
+    n_inputs: usize,
+    (lo, hi): (&[f64], &[f64]),
+    row: &mut Row,
+) {
+    let (lo, hi) = (lo.as_chunks::<D>().0, hi.as_chunks::<D>().0);
+    let axes = over.partition().axes();
+    let mut own = [0; D];
     for (lane, cell) in cells.iter().enumerate() {
-        let own = grid_index(over.partition(), cell.id);
+        // A group's cells mostly follow one another: the next grid index without a division.
+        if lane > 0 && cell.id.0 == cells[lane - 1].id.0 + 1 {
+            next_grid_index(&mut own, axes);
+        } else {
+            own = *as_array(&grid_index(over.partition(), cell.id));
+        }
         for input in 0..n_inputs {
-            let at = (input * LANES + lane) * dim;
-            row.push_grid_box(over, &own[..dim], &lo[at..at + dim], &hi[at..at + dim]);
+            let at = input * LANES + lane;
+            row.push_grid_box::<D>(over, &own, &lo[at], &hi[at]);
         }
     }
-    Ok(())
+}
+
+/// Advances a grid index of a row-major grid to the next cell: the last axis first, carrying.
+#[inline(always)]
+fn next_grid_index<const D: usize>(own: &mut [usize; D], axes: &[Axis]) {
+    for i in (0..D).rev() {
+        own[i] += 1;
+        if own[i] < axes[i].n_cells() {
+            return;
+        }
+        own[i] = 0;
+    }
 }
 
 /// Figures of one abstraction build.
@@ -1049,6 +1117,44 @@ mod tests {
                 assert_eq!(kept, counted, "{path}, {} skipped", skip.len());
                 assert!(counted.self_loops > 0 && counted.transitions > counted.admissible_pairs, "{path}");
                 assert_eq!(matches!(a.posts, Posts::Boxes { .. }), path.contains("arm"), "{path}");
+            }
+        }
+    }
+
+    /// Every stored box is the set of cells that the pair's reach box meets under the overflow
+    /// semantics, as the general path finds them ([`Overapproximation::successors`]), on the
+    /// 2-axis arm and a coarse 3-axis vehicle, with either overflow: the build's unrolled
+    /// look-up of each dimension against the one for any partition.
+    #[test]
+    fn stored_boxes_are_the_cells_the_reach_boxes_meet() {
+        let arm =
+            ("worlds/arm-uniform-fine.toml", include_str!("../../worlds/arm-uniform-fine.toml").to_string());
+        let vehicle = include_str!("../../worlds/scots-vehicle.toml");
+        // Without its specification, whose target is smaller than a coarse cell.
+        let vehicle =
+            vehicle[..vehicle.find("[spec]").expect("a spec")].replace("eta = 0.2 }", "eta = 1.0 }");
+        for (path, text) in [arm, ("worlds/scots-vehicle.toml (eta 1)", vehicle)] {
+            for overflow in ["inadmissible", "clip"] {
+                let text = text.replace("overflow = \"inadmissible\"", &format!("overflow = \"{overflow}\""));
+                let world = shipped_world(path, &text);
+                let over = crate::job::synthesize::overapproximation(&world).expect("valid");
+                let a = Abstraction::build(&over).expect("builds");
+                assert!(matches!(a.posts, Posts::Boxes { .. }), "{path}");
+                let (partition, mut rk4) = (over.partition(), Rk4::new(world.partition.dim()));
+                let mut admissible = 0;
+                for cell in partition.cell_ids() {
+                    for input in over.inputs().input_ids() {
+                        let reach = over.reach_box(&partition.cell(cell), input, &mut rk4).expect("finite");
+                        let mut expected = Vec::new();
+                        if let Successors::Cells(range) = over.successors(&reach) {
+                            partition.for_each_in_range(&range, |c| expected.push(c));
+                        }
+                        let stored: Vec<CellId> = a.post(cell, input).iter().collect();
+                        assert_eq!(stored, expected, "{path}, {overflow}: cell {cell:?}, input {input:?}");
+                        admissible += usize::from(!expected.is_empty());
+                    }
+                }
+                assert!(admissible > 100, "{path}, {overflow}: {admissible} admissible pairs");
             }
         }
     }

@@ -123,7 +123,9 @@ pub fn rk4_fixed<const N: usize>(
 /// order, so its result is the same bit for bit. A single RK4 is a chain of dependent additions
 /// and multiplications; `L` independent chains keep the processor's arithmetic units busy and
 /// let the compiler use vector instructions (the build's hot path for cheap vector fields,
-/// [`crate::model::Dynamics::flow_lanes`]).
+/// [`crate::model::Dynamics::flow_lanes`]). Always inlined: as a call, the lanes' arrays go
+/// through memory at every step.
+#[inline(always)]
 pub fn rk4_fixed_lanes<const N: usize, const L: usize>(
     rhs: impl Fn(&[[f64; L]; N], &mut [[f64; L]; N]),
     x: &mut [[f64; L]; N],

@@ -474,17 +474,36 @@ impl Axis {
     }
 
     /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
-    /// range, or `None` if there is none.
+    /// range, or `None` if there is none. The first cell is the lowest `j` with `b_{j+1} >= lo`,
+    /// the last the highest with `b_j <= hi`. On a uniform axis the guess of equally wide cells
+    /// is each of them unless an end lies on a boundary, so the two guesses are checked (without
+    /// a branch between them) and only a failed check searches (the build's hot path, twice per
+    /// axis of a box).
+    #[inline(always)]
     pub fn cells_meeting(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
-        let (a, b) = self.range();
-        if !(lo <= b && hi >= a && lo <= hi) {
+        let b = &self.boundaries;
+        let n = b.len() - 1;
+        if !(lo <= b[n] && hi >= b[0] && lo <= hi) {
             return None;
         }
+        let (first, last) = (self.guess(lo).min(n - 1), self.guess(hi).min(n - 1));
+        let first_holds = (b[first + 1] >= lo) & ((first == 0) | (b[first] < lo));
+        let last_holds = (b[last] <= hi) & ((last + 1 == n) | (b[last + 1] > hi));
+        if first_holds & last_holds {
+            return Some((first, last));
+        }
+        Some(self.cells_meeting_searched(lo, hi))
+    }
+
+    /// [`Axis::cells_meeting`] of an interval that meets the axis, by searching from the guesses.
+    #[cold]
+    #[inline(never)]
+    fn cells_meeting_searched(&self, lo: f64, hi: f64) -> (usize, usize) {
         let upper = &self.boundaries[1..];
         let first = partition_point_from(upper, self.guess(lo), |x| *x < lo);
         let lower = &self.boundaries[..self.boundaries.len() - 1];
         let last = partition_point_from(lower, self.guess(hi) + 1, |x| *x <= hi) - 1;
-        Some((first, last))
+        (first, last)
     }
 }
 
