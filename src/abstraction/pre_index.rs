@@ -14,6 +14,8 @@
 //! [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each transition twice (DC-DC:
 //! 932,918 admissible pairs against 3,782,927 transitions).
 
+use std::ops::Range;
+
 use rayon::prelude::*;
 
 use crate::math::DivU32;
@@ -302,8 +304,9 @@ fn sizes_to_starts(ptr: &mut [u32]) -> usize {
 
 /// The classes and the mixed buckets of the boxes of `D` axes, by a counting sort: one pass
 /// counts the shapes, one the buckets' sizes, one places the pairs. The last two run in parallel
-/// over ranges of buckets (cells), each task reading every pair and keeping those of its range,
-/// so the index does not depend on the number of threads.
+/// over ranges of buckets (cells), each task reading the pairs that may reach its range
+/// ([`pair_spans`]) and keeping those that do, so the index does not depend on the number of
+/// threads.
 fn buckets<const D: usize>(
     firsts: &[u32],
     extents: &[u8],
@@ -327,43 +330,115 @@ fn buckets<const D: usize>(
             (classes.len() - 1) as u8
         })
         .collect();
+    // Each shape's class by the mixed-radix number of its extents, one look-up a pair.
+    let class_of: Vec<u8> =
+        shapes.id_of.iter().map(|id| group.get(usize::from(*id)).map_or(MIXED, |g| *g)).collect();
+    let class_of = |e: &[u8; D]| class_of[shapes.radix(e)];
     let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
     let n_ranges = n_cells.div_ceil(range_len);
-    // The admissible pairs whose bucket is in the range starting at `lo`, with their class.
-    let pairs_from = |lo: usize| {
-        (firsts.iter().zip(extents).enumerate())
-            .filter(move |(_, (first, e))| e[0] != 0 && (lo..lo + range_len).contains(&(**first as usize)))
-            .map(|(pair, (first, e))| (pair as u32, *first as usize, e, group[shapes.id(e)]))
-    };
+    let spans = pair_spans(firsts, extents, range_len, n_ranges);
     let counts = by_range(n_ranges, classes.iter_mut().map(|class| class.ptr[1..].chunks_mut(range_len)));
     let mixed: Vec<Vec<MixedPair>> = (counts.into_par_iter().enumerate())
         .map(|(t, mut sizes)| {
             let (lo, mut mixed) = (t * range_len, Vec::new());
-            for (pair, first, e, class) in pairs_from(lo) {
-                match class {
-                    MIXED => {
-                        mixed.push(MixedPair { pair, first: first as u32, extents: pack(e.iter().copied()) })
-                    }
-                    class => sizes[usize::from(class)][first - lo] += 1,
-                }
-            }
+            let buckets = lo..lo + range_len;
+            for_each_in_range(
+                firsts,
+                extents,
+                (spans[t].clone(), buckets),
+                class_of,
+                |pair, offset, e, class| match class {
+                    MIXED => mixed.push(MixedPair {
+                        pair,
+                        first: (lo + offset) as u32,
+                        extents: pack(e.iter().copied()),
+                    }),
+                    class => sizes[usize::from(class)][offset] += 1,
+                },
+            );
             mixed
         })
         .collect();
     classes.par_iter_mut().for_each(|class| class.pairs = vec![0; sizes_to_starts(&mut class.ptr)]);
     let fills = by_range(n_ranges, classes.iter_mut().map(|class| class.ranges(range_len).into_iter()));
     (fills.into_par_iter().enumerate()).for_each(|(t, mut fills)| {
-        for (pair, first, _, class) in pairs_from(t * range_len).filter(|p| p.3 != MIXED) {
-            let (cursors, pairs, base) = &mut fills[usize::from(class)];
-            let at = &mut cursors[first - t * range_len];
-            pairs[(*at - *base) as usize] = pair;
-            *at += 1;
-        }
+        let lo = t * range_len;
+        let buckets = lo..lo + range_len;
+        for_each_in_range(
+            firsts,
+            extents,
+            (spans[t].clone(), buckets),
+            class_of,
+            |pair, offset, _, class| {
+                if class != MIXED {
+                    let (cursors, pairs, base) = &mut fills[usize::from(class)];
+                    let at = &mut cursors[offset];
+                    pairs[(*at - *base) as usize] = pair;
+                    *at += 1;
+                }
+            },
+        );
     });
     // Each bucket lies in one range: the concatenation keeps each bucket in pair order.
     let mixed: Vec<MixedPair> = mixed.concat();
     let mixed = (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed));
     Some((classes, mixed))
+}
+
+/// Calls `f(pair, offset of its bucket in the range, extents, class)` for every admissible pair
+/// of `pairs` whose bucket is in `buckets`, in pair order.
+#[inline(always)]
+fn for_each_in_range<const D: usize>(
+    firsts: &[u32],
+    extents: &[[u8; D]],
+    (pairs, buckets): (Range<usize>, Range<usize>),
+    class_of: impl Fn(&[u8; D]) -> u8,
+    mut f: impl FnMut(u32, usize, &[u8; D], u8),
+) {
+    let scanned = firsts[pairs.clone()].iter().zip(&extents[pairs.clone()]);
+    for (pair, (first, e)) in (pairs.start..).zip(scanned) {
+        let offset = (*first as usize).wrapping_sub(buckets.start);
+        if e[0] != 0 && offset < buckets.len() {
+            f(pair as u32, offset, e, class_of(e));
+        }
+    }
+}
+
+/// Pairs per block of [`pair_spans`]; 4 in unit tests, so that their few pairs make several.
+const SPAN_BLOCK: usize = if cfg!(test) { 4 } else { 1 << 12 };
+
+/// Per range of `range_len` buckets, the pairs that may have their bucket in it: from the first
+/// to the last block of [`SPAN_BLOCK`] pairs whose buckets meet the range. Boxes lie near their
+/// cell, so each range's task scans about its share of the pairs rather than all of them. One
+/// range: all pairs, without a pass.
+fn pair_spans<const D: usize>(
+    firsts: &[u32],
+    extents: &[[u8; D]],
+    range_len: usize,
+    n_ranges: usize,
+) -> Vec<Range<usize>> {
+    if n_ranges <= 1 {
+        return vec![0..firsts.len(); n_ranges];
+    }
+    // Per block, the lowest and highest bucket of its admissible pairs.
+    let blocks: Vec<(usize, usize)> = (firsts.par_chunks(SPAN_BLOCK).zip(extents.par_chunks(SPAN_BLOCK)))
+        .map(|(firsts, extents)| {
+            (firsts.iter().zip(extents).filter(|(_, e)| e[0] != 0))
+                .fold((usize::MAX, 0), |(lo, hi), (first, _)| {
+                    (lo.min(*first as usize), hi.max(*first as usize))
+                })
+        })
+        .collect();
+    (0..n_ranges)
+        .map(|t| {
+            let buckets = t * range_len..(t + 1) * range_len;
+            let meets = |(lo, hi): &(usize, usize)| *lo < buckets.end && *hi >= buckets.start;
+            match (blocks.iter().position(meets), blocks.iter().rposition(meets)) {
+                (Some(a), Some(b)) => a * SPAN_BLOCK..((b + 1) * SPAN_BLOCK).min(firsts.len()),
+                _ => 0..0,
+            }
+        })
+        .collect()
 }
 
 /// Per range of buckets, one part of each class: `per_class` yields, per class, its parts range
@@ -467,12 +542,6 @@ impl<const D: usize> ShapeCounts<D> {
     #[inline(always)]
     fn radix(&self, extents: &[u8; D]) -> usize {
         (extents.iter().zip(&self.max_extents)).fold(0, |r, (e, m)| r * usize::from(*m) + usize::from(*e) - 1)
-    }
-
-    /// The position in `shapes` of a shape met by [`ShapeCounts::of`].
-    #[inline(always)]
-    fn id(&self, extents: &[u8; D]) -> usize {
-        usize::from(self.id_of[self.radix(extents)])
     }
 }
 
