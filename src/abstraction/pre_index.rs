@@ -339,9 +339,14 @@ fn buckets<const D: usize>(
     let spans = pair_spans(firsts, extents, range_len, n_ranges);
     let counts = by_range(n_ranges, classes.iter_mut().map(|class| class.ptr[1..].chunks_mut(range_len)));
     let mixed: Vec<Vec<MixedPair>> = (counts.into_par_iter().enumerate())
-        .map(|(t, mut sizes)| {
+        .map(|(t, mut sizes): (usize, Vec<&mut [u32]>)| {
             let (lo, mut mixed) = (t * range_len, Vec::new());
             let buckets = lo..lo + range_len;
+            // The first class apart, its slice out of the loop's look-ups (DC-DC's only class).
+            let (sizes0, rest): (&mut [u32], &mut [&mut [u32]]) = match sizes.split_first_mut() {
+                Some((first, rest)) => (first, rest),
+                None => (&mut [], &mut []),
+            };
             for_each_in_range(
                 firsts,
                 extents,
@@ -353,7 +358,8 @@ fn buckets<const D: usize>(
                         first: (lo + offset) as u32,
                         extents: pack(e.iter().copied()),
                     }),
-                    class => sizes[usize::from(class)][offset] += 1,
+                    0 => sizes0[offset] += 1,
+                    class => rest[usize::from(class) - 1][offset] += 1,
                 },
             );
             mixed
@@ -364,18 +370,26 @@ fn buckets<const D: usize>(
     (fills.into_par_iter().enumerate()).for_each(|(t, mut fills)| {
         let lo = t * range_len;
         let buckets = lo..lo + range_len;
+        // The first class apart, as in the sizing pass.
+        let mut no_class = (&mut [][..], &mut [][..], 0);
+        let (fill0, rest) = match fills.split_first_mut() {
+            Some((first, rest)) => (first, rest),
+            None => (&mut no_class, &mut [][..]),
+        };
         for_each_in_range(
             firsts,
             extents,
             (spans[t].clone(), buckets),
             class_of,
             |pair, offset, _, class| {
-                if class != MIXED {
-                    let (cursors, pairs, base) = &mut fills[usize::from(class)];
-                    let at = &mut cursors[offset];
-                    pairs[(*at - *base) as usize] = pair;
-                    *at += 1;
-                }
+                let (cursors, pairs, base) = match class {
+                    MIXED => return,
+                    0 => &mut *fill0,
+                    class => &mut rest[usize::from(class) - 1],
+                };
+                let at = &mut cursors[offset];
+                pairs[(*at - *base) as usize] = pair;
+                *at += 1;
             },
         );
     });
