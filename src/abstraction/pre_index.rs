@@ -485,17 +485,24 @@ impl ShapeClass {
 }
 
 /// The shapes of the admissible boxes of a chunk of pairs and their counts, in the order first
-/// met; `None` above [`MAX_BUCKETS_PER_QUERY`] shapes.
+/// met; `None` above [`MAX_BUCKETS_PER_QUERY`] shapes. Neighbouring pairs mostly share a shape:
+/// a run of one shape is counted in a register and added when the shape changes.
 fn histogram<const D: usize>(extents: &[[u8; D]]) -> Option<Vec<([u8; D], usize)>> {
     let mut shapes = Vec::new();
-    let mut last = 0;
-    for e in extents.iter().filter(|e| e[0] != 0) {
-        // Neighbouring pairs mostly share a shape: try the last one first.
-        match shapes.get_mut(last) {
-            Some((s, n)) if s == e => *n += 1,
-            _ => last = add_shape(&mut shapes, *e, 1)?,
+    let mut admissible = extents.iter().filter(|e| e[0] != 0);
+    let Some(mut shape) = admissible.next() else {
+        return Some(shapes);
+    };
+    let mut run = 1;
+    for e in admissible {
+        if e == shape {
+            run += 1;
+        } else {
+            add_shape(&mut shapes, *shape, run)?;
+            (shape, run) = (e, 1);
         }
     }
+    add_shape(&mut shapes, *shape, run)?;
     Some(shapes)
 }
 
