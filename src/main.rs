@@ -75,7 +75,7 @@ fn dispatch(command: Command) -> cli::Outcome {
             cli::run::run(world.as_deref(), plant, json, recording, controller.as_deref())
         }
         Command::PlantCheck { world, cells, json } => cli::plant_check::run(&world, cells, json),
-        Command::Bench { json } => cli::bench::run(json),
+        Command::Bench { json, repeat } => cli::bench::run(json, usize::from(repeat)),
         Command::Compare { worlds, sets, plant, check, json, csv, record, parallel } => {
             cli::compare::run(cli::compare::Args { worlds, sets, plant, check, json, csv, record, parallel })
         }

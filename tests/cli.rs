@@ -265,6 +265,8 @@ fn scots_benchmarks_reproduce_scots_counts() {
     assert!(vehicle["equal_to_scots"].as_object().expect("flags").values().all(|v| v == true), "{vehicle}");
     // On one thread there is no second run to compare with.
     assert!(vehicle["one_thread"].is_null() && vehicle["speedup"].is_null(), "{vehicle}");
+    // Without `--repeat`, one run behind each time.
+    assert_eq!((dcdc["repeat"].as_u64(), vehicle["repeat"].as_u64()), (Some(1), Some(1)));
     // Encoding the pre lists is a part of the build, timed inside it.
     for r in [&dcdc, &vehicle] {
         let (pre, build) = (r["pre_secs"].as_f64().expect("pre"), r["build_secs"].as_f64().expect("build"));
@@ -282,6 +284,19 @@ fn scots_benchmarks_reproduce_scots_counts() {
     assert_eq!(sound["transitions"], 3_798_086);
     assert_eq!(sound["winning_cells"], 593_088);
     assert_eq!(row("scots-vehicle", "sound")["transitions"], 35_772_302);
+}
+
+/// `bench --repeat` takes 1 to 100 runs and names the option and the range otherwise.
+#[test]
+fn bench_repeat_out_of_range_is_refused() {
+    for bad in ["0", "101", "two"] {
+        let out = symbench(&["bench", "--repeat", bad]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad}: {stderr}");
+        assert!(stderr.contains("--repeat"), "{bad}: {stderr}");
+    }
+    let stderr = String::from_utf8_lossy(&symbench(&["bench", "--repeat", "0"]).stderr).to_string();
+    assert!(stderr.contains("1..=100"), "{stderr}");
 }
 
 /// Systems other than the arm have no plant; their parameters and grids are checked like the arm's.

@@ -9,8 +9,8 @@ use symbench::job::bench::{BenchRow, SOUND_MARGIN, bench};
 use crate::cli::{Outcome, print_json};
 
 /// Runs the command.
-pub fn run(as_json: bool) -> Outcome {
-    let rows = bench()?;
+pub fn run(as_json: bool, repeat: usize) -> Outcome {
+    let rows = bench(repeat)?;
     let interrupted = symbench::interrupt::requested();
     if as_json {
         let mut value = json!({ "benchmarks": rows, "sound_margin": SOUND_MARGIN });
@@ -51,6 +51,11 @@ pub fn run(as_json: bool) -> Outcome {
     println!(
         "SCOTS v0.2 rows are reference figures from BENCHMARKS.md, not measured here: ../shared/tools/scots-side-by-side.sh measures both in one sitting"
     );
+    if repeat > 1 {
+        println!(
+            "each time (build, synthesis, floor, pre, on one thread and on all) is the fastest of {repeat} runs; counts and peak MB are the first run's"
+        );
+    }
     if interrupted {
         println!(
             "interrupted by {}: {} of {} rows done",

@@ -101,6 +101,9 @@ pub enum Command {
         /// Print one JSON object on stdout instead of a table.
         #[arg(long)]
         json: bool,
+        /// Run every build, synthesis and cost floor this many times and report the fastest of each (1 to 100).
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=100))]
+        repeat: u16,
     },
     /// Compare worlds, and sweeps of world keys, through abstraction, synthesis and the closed loop: one row per variant.
     Compare {
@@ -187,7 +190,7 @@ impl Command {
             | Command::Synth { json, .. }
             | Command::Run { json, .. }
             | Command::Check { json, .. }
-            | Command::Bench { json }
+            | Command::Bench { json, .. }
             | Command::PlantCheck { json, .. } => *json,
             Command::Compare { json, csv, .. } => *json || *csv,
             Command::Figures { json, .. } | Command::Verify { json, .. } => *json,

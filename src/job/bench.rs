@@ -111,7 +111,7 @@ impl EqualToScots {
     }
 }
 
-/// Build, synthesis and cost-floor seconds of one run.
+/// Build, synthesis and cost-floor seconds of one run, or the fastest of several.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Timing {
     /// Abstraction seconds.
@@ -120,6 +120,36 @@ pub struct Timing {
     pub synth_secs: f64,
     /// [`floor_secs`] on the same threads.
     pub floor_secs: f64,
+}
+
+impl Timing {
+    /// One build and synthesis of the world on the current threads, then its floor; with the
+    /// build's pre-relation seconds.
+    fn measure(world: &World) -> Result<(Timing, f64)> {
+        let s = synthesize(world)?;
+        let (a, synth_secs) = (s.abstraction().stats(), s.controller.stats().synth_secs);
+        let (build_secs, pre_secs) = (a.build_secs, a.pre_secs);
+        drop(s);
+        Ok((Timing { build_secs, synth_secs, floor_secs: floor_secs(world)? }, pre_secs))
+    }
+
+    /// Each time the faster of the two.
+    fn fastest(self, other: Timing) -> Timing {
+        Timing {
+            build_secs: self.build_secs.min(other.build_secs),
+            synth_secs: self.synth_secs.min(other.synth_secs),
+            floor_secs: self.floor_secs.min(other.floor_secs),
+        }
+    }
+
+    /// The fastest of `runs` measurements, time by time, `first` being the first of them, and the
+    /// fastest pre-relation seconds.
+    fn fastest_of(world: &World, (first, first_pre): (Timing, f64), runs: usize) -> Result<(Timing, f64)> {
+        (1..runs).try_fold((first, first_pre), |(t, pre), _| {
+            let (next, next_pre) = Timing::measure(world)?;
+            Ok((t.fastest(next), pre.min(next_pre)))
+        })
+    }
 }
 
 /// How much faster a row ran on all its threads than on one.
@@ -172,6 +202,9 @@ pub struct BenchRow {
     pub synth_secs: f64,
     /// Worker threads.
     pub threads: usize,
+    /// Runs behind each time: every time in seconds is the fastest of this many (`bench
+    /// --repeat`); the counts and the peak memory come from the first.
+    pub repeat: usize,
     /// The same run on one thread, when `threads` > 1.
     pub one_thread: Option<Timing>,
     /// From one thread to `threads`, when `threads` > 1.
@@ -261,9 +294,9 @@ pub fn floor_secs(world: &World) -> Result<f64> {
     Ok(start.elapsed().as_secs_f64())
 }
 
-/// Builds and solves one benchmark world, once on the current threads and, when there are
-/// several, once on one.
-fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<BenchRow> {
+/// Builds and solves one benchmark world `repeat` times on the current threads and, when there
+/// are several, `repeat` times on one, and measures the floor after each build.
+fn row(world: &World, variant: &'static str, scots: &ScotsFigures, repeat: usize) -> Result<BenchRow> {
     crate::budget::reset_peak_resident();
     let s = synthesize(world)?;
     let peak_resident_bytes = crate::budget::peak_resident_bytes();
@@ -276,8 +309,12 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<Ben
         .filter(|c| s.controller.value(0, *c).is_some() && !target.is_some_and(|t| t[c.index()]))
         .count();
     drop(s);
-    let one_thread = if rayon::current_num_threads() > 1 { Some(one_thread_timing(world)?) } else { None };
-    let floor_secs = floor_secs(world)?;
+    let first =
+        Timing { build_secs: a.build_secs, synth_secs: synthesis.synth_secs, floor_secs: floor_secs(world)? };
+    let (fastest, pre_secs) = Timing::fastest_of(world, (first, a.pre_secs), repeat)?;
+    let Timing { build_secs, synth_secs, floor_secs } = fastest;
+    let one_thread =
+        if rayon::current_num_threads() > 1 { Some(one_thread_timing(world, repeat)?) } else { None };
     let winning_reported =
         if target.is_some() { winning_cells_outside_target } else { synthesis.winning_cells };
     Ok(BenchRow {
@@ -290,15 +327,16 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<Ben
         transitions: a.transitions,
         winning_cells: synthesis.winning_cells,
         winning_cells_outside_target,
-        build_secs: a.build_secs,
-        synth_secs: synthesis.synth_secs,
+        build_secs,
+        synth_secs,
         threads: a.threads,
+        repeat,
         one_thread,
-        speedup: one_thread.as_ref().map(|one| Speedup::new(one, a.build_secs, floor_secs)),
-        transitions_per_sec: a.transitions as f64 / a.build_secs.max(1e-12),
+        speedup: one_thread.as_ref().map(|one| Speedup::new(one, build_secs, floor_secs)),
+        transitions_per_sec: a.transitions as f64 / build_secs.max(1e-12),
         floor_secs,
-        overhead: a.build_secs / floor_secs.max(1e-12),
-        pre_secs: a.pre_secs,
+        overhead: build_secs / floor_secs.max(1e-12),
+        pre_secs,
         store_bytes: a.store_bytes,
         store_bytes_per_transition: a.store_bytes as f64 / a.transitions.max(1) as f64,
         peak_resident_bytes,
@@ -310,33 +348,29 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures) -> Result<Ben
         },
         scots: *scots,
         reference_speedup: (scots.abstraction_secs + scots.synthesis_secs)
-            / (a.build_secs + synthesis.synth_secs).max(1e-12),
+            / (build_secs + synth_secs).max(1e-12),
     })
 }
 
-/// Build, synthesis and floor seconds in a one-thread pool.
-fn one_thread_timing(world: &World) -> Result<Timing> {
+/// Build, synthesis and floor seconds in a one-thread pool, each the fastest of `repeat` runs.
+fn one_thread_timing(world: &World, repeat: usize) -> Result<Timing> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .map_err(|e| Error::invalid("threads", e.to_string()))?;
-    pool.install(|| {
-        let s = synthesize(world)?;
-        let (build_secs, synth_secs) = (s.abstraction().stats().build_secs, s.controller.stats().synth_secs);
-        drop(s);
-        Ok(Timing { build_secs, synth_secs, floor_secs: floor_secs(world)? })
-    })
+    pool.install(|| Ok(Timing::fastest_of(world, Timing::measure(world)?, repeat)?.0))
 }
 
-/// Runs every variant of every benchmark.
+/// Runs every variant of every benchmark, each time the fastest of `repeat` runs (at least 1).
 ///
 /// After a stop request ([`crate::interrupt`]) it returns the rows finished until then.
-pub fn bench() -> Result<Vec<BenchRow>> {
+pub fn bench(repeat: usize) -> Result<Vec<BenchRow>> {
+    let repeat = repeat.max(1);
     let mut rows = Vec::new();
     for b in &BENCHMARKS {
         let shipped = World::parse(b.text, Path::new(b.path))?;
         for (variant, world) in variants(&shipped, b.skip_avoided_cells) {
-            match row(&world, variant, &b.scots) {
+            match row(&world, variant, &b.scots, repeat) {
                 Ok(r) => rows.push(r),
                 Err(Error::Interrupted { .. }) => return Ok(rows),
                 Err(e) => return Err(e),
@@ -359,9 +393,29 @@ mod tests {
     fn one_thread_timing_measures_the_floor_too() {
         let text = include_str!("../../worlds/paper-delay-free.toml");
         let world = World::parse(text, Path::new("worlds/paper-delay-free.toml")).expect("world");
-        let one = one_thread_timing(&world).expect("timing");
+        let one = one_thread_timing(&world, 1).expect("timing");
         assert!(one.build_secs > 0.0 && one.floor_secs > 0.0, "{one:?}");
         let s = Speedup::new(&Timing { build_secs: 3.0, synth_secs: 9.0, floor_secs: 2.0 }, 1.5, 0.5);
         assert_eq!((s.build, s.floor), (2.0, 4.0));
+    }
+
+    /// With `repeat`, each time is the fastest of its runs, taken figure by figure, and the counts
+    /// are those of one run.
+    #[test]
+    fn repeated_rows_keep_the_counts_and_the_fastest_of_each_time() {
+        let a = Timing { build_secs: 3.0, synth_secs: 1.0, floor_secs: 2.0 };
+        let b = Timing { build_secs: 2.0, synth_secs: 4.0, floor_secs: 2.5 };
+        assert_eq!(a.fastest(b), Timing { build_secs: 2.0, synth_secs: 1.0, floor_secs: 2.0 });
+        let text = include_str!("../../worlds/paper-delay-free.toml");
+        let world = World::parse(text, Path::new("worlds/paper-delay-free.toml")).expect("world");
+        let scots = BENCHMARKS[0].scots;
+        let (once, thrice) =
+            (row(&world, "sound", &scots, 1).expect("row"), row(&world, "sound", &scots, 3).expect("row"));
+        assert_eq!((once.repeat, thrice.repeat), (1, 3));
+        assert_eq!(
+            (once.cells, once.transitions, once.winning_cells),
+            (thrice.cells, thrice.transitions, thrice.winning_cells)
+        );
+        assert!(thrice.build_secs > 0.0 && thrice.floor_secs > 0.0 && thrice.overhead > 0.0, "{thrice:?}");
     }
 }
