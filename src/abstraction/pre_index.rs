@@ -315,8 +315,25 @@ fn buckets<const D: usize>(
 ) -> Option<(Vec<ShapeClass>, Option<MixedShapes>)> {
     let (extents, _) = extents.as_chunks::<D>();
     let shapes = ShapeCounts::of(extents)?;
-    // Per shape, its class (a shape of at least `min_class_pairs` pairs) or MIXED; the largest
-    // extents of the mixed shapes.
+    let (mut classes, max_extents, class_of) = classes_of(&shapes, n_cells, min_class_pairs);
+    let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
+    let spans = pair_spans(firsts, extents, range_len, n_cells.div_ceil(range_len));
+    let scan = PairScan { firsts, extents, shapes: &shapes, class_of, range_len, spans };
+    let mixed = size_buckets(&mut classes, &scan);
+    classes.par_iter_mut().for_each(|class| class.pairs = vec![0; sizes_to_starts(&mut class.ptr)]);
+    fill_buckets(&mut classes, &scan);
+    let mixed = (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed));
+    Some((classes, mixed))
+}
+
+/// The classes (each shape of at least `min_class_pairs` pairs, its bucket pointers zeroed), the
+/// largest extents of the other shapes, and each shape's class or [`MIXED`] by the mixed-radix
+/// number of its extents.
+fn classes_of<const D: usize>(
+    shapes: &ShapeCounts<D>,
+    n_cells: usize,
+    min_class_pairs: usize,
+) -> (Vec<ShapeClass>, [u8; MAX_INDEX_DIM], Vec<u8>) {
     let (mut classes, mut max_extents) = (Vec::new(), [1u8; MAX_INDEX_DIM]);
     let group: Vec<u8> = (shapes.shapes.iter())
         .map(|(e, n)| {
@@ -330,92 +347,93 @@ fn buckets<const D: usize>(
             (classes.len() - 1) as u8
         })
         .collect();
-    // Each shape's class by the mixed-radix number of its extents, one look-up a pair.
-    let class_of: Vec<u8> =
-        shapes.id_of.iter().map(|id| group.get(usize::from(*id)).map_or(MIXED, |g| *g)).collect();
-    let class_of = |e: &[u8; D]| class_of[shapes.radix(e)];
-    let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
-    let n_ranges = n_cells.div_ceil(range_len);
-    let spans = pair_spans(firsts, extents, range_len, n_ranges);
-    let counts = by_range(n_ranges, classes.iter_mut().map(|class| class.ptr[1..].chunks_mut(range_len)));
-    let mixed: Vec<Vec<MixedPair>> = (counts.into_par_iter().enumerate())
+    let class_of = shapes.id_of.iter().map(|id| group.get(usize::from(*id)).map_or(MIXED, |g| *g)).collect();
+    (classes, max_extents, class_of)
+}
+
+/// The pairs as the sizing and filling passes read them: range of buckets by range, each
+/// admissible pair with its class.
+struct PairScan<'a, const D: usize> {
+    firsts: &'a [u32],
+    extents: &'a [[u8; D]],
+    shapes: &'a ShapeCounts<D>,
+    /// Each shape's class or [`MIXED`], by the mixed-radix number of its extents: one look-up a
+    /// pair.
+    class_of: Vec<u8>,
+    /// Buckets per range.
+    range_len: usize,
+    /// Per range, the pairs that may have their bucket in it ([`pair_spans`]).
+    spans: Vec<Range<usize>>,
+}
+
+impl<const D: usize> PairScan<'_, D> {
+    /// Calls `f(pair, offset of its bucket in range t, extents, class)` for every admissible pair
+    /// whose bucket is in range `t`, in pair order.
+    #[inline(always)]
+    fn for_each(&self, t: usize, mut f: impl FnMut(u32, usize, &[u8; D], u8)) {
+        let (pairs, lo) = (self.spans[t].clone(), t * self.range_len);
+        let scanned = self.firsts[pairs.clone()].iter().zip(&self.extents[pairs.clone()]);
+        for (pair, (first, e)) in (pairs.start..).zip(scanned) {
+            let offset = (*first as usize).wrapping_sub(lo);
+            if e[0] != 0 && offset < self.range_len {
+                f(pair as u32, offset, e, self.class_of[self.shapes.radix(e)]);
+            }
+        }
+    }
+}
+
+/// The sizing pass, range by range in parallel: each class bucket's size at `ptr[c + 1]`, and
+/// the pairs of the mixed shapes, in pair order within each bucket.
+fn size_buckets<const D: usize>(classes: &mut [ShapeClass], scan: &PairScan<'_, D>) -> Vec<MixedPair> {
+    let sizes =
+        by_range(scan.spans.len(), classes.iter_mut().map(|class| class.ptr[1..].chunks_mut(scan.range_len)));
+    let mixed: Vec<Vec<MixedPair>> = (sizes.into_par_iter().enumerate())
         .map(|(t, mut sizes): (usize, Vec<&mut [u32]>)| {
-            let (lo, mut mixed) = (t * range_len, Vec::new());
-            let buckets = lo..lo + range_len;
+            let (lo, mut mixed) = (t * scan.range_len, Vec::new());
             // The first class apart, its slice out of the loop's look-ups (DC-DC's only class).
             let (sizes0, rest): (&mut [u32], &mut [&mut [u32]]) = match sizes.split_first_mut() {
                 Some((first, rest)) => (first, rest),
                 None => (&mut [], &mut []),
             };
-            for_each_in_range(
-                firsts,
-                extents,
-                (spans[t].clone(), buckets),
-                class_of,
-                |pair, offset, e, class| match class {
-                    MIXED => mixed.push(MixedPair {
-                        pair,
-                        first: (lo + offset) as u32,
-                        extents: pack(e.iter().copied()),
-                    }),
-                    0 => sizes0[offset] += 1,
-                    class => rest[usize::from(class) - 1][offset] += 1,
-                },
-            );
+            scan.for_each(t, |pair, offset, e, class| match class {
+                MIXED => mixed.push(MixedPair {
+                    pair,
+                    first: (lo + offset) as u32,
+                    extents: pack(e.iter().copied()),
+                }),
+                0 => sizes0[offset] += 1,
+                class => rest[usize::from(class) - 1][offset] += 1,
+            });
             mixed
         })
         .collect();
-    classes.par_iter_mut().for_each(|class| class.pairs = vec![0; sizes_to_starts(&mut class.ptr)]);
-    let fills = by_range(n_ranges, classes.iter_mut().map(|class| class.ranges(range_len).into_iter()));
+    // Each bucket lies in one range: the concatenation keeps each bucket in pair order.
+    mixed.concat()
+}
+
+/// The filling pass, range by range in parallel: every pair of a class into its bucket, at the
+/// cursor that [`sizes_to_starts`] left at `ptr[c + 1]`.
+fn fill_buckets<const D: usize>(classes: &mut [ShapeClass], scan: &PairScan<'_, D>) {
+    let fills =
+        by_range(scan.spans.len(), classes.iter_mut().map(|class| class.ranges(scan.range_len).into_iter()));
     (fills.into_par_iter().enumerate()).for_each(|(t, mut fills)| {
-        let lo = t * range_len;
-        let buckets = lo..lo + range_len;
         // The first class apart, as in the sizing pass.
         let mut no_class = (&mut [][..], &mut [][..], 0);
         let (fill0, rest) = match fills.split_first_mut() {
             Some((first, rest)) => (first, rest),
             None => (&mut no_class, &mut [][..]),
         };
-        for_each_in_range(
-            firsts,
-            extents,
-            (spans[t].clone(), buckets),
-            class_of,
-            |pair, offset, _, class| {
-                let (cursors, pairs, base) = match class {
-                    MIXED => return,
-                    0 => &mut *fill0,
-                    class => &mut rest[usize::from(class) - 1],
-                };
-                let at = &mut cursors[offset];
-                pairs[(*at - *base) as usize] = pair;
-                *at += 1;
-            },
-        );
+        scan.for_each(t, |pair, offset, _, class| {
+            let (cursors, pairs, base) = match class {
+                MIXED => return,
+                0 => &mut *fill0,
+                class => &mut rest[usize::from(class) - 1],
+            };
+            let at = &mut cursors[offset];
+            pairs[(*at - *base) as usize] = pair;
+            *at += 1;
+        });
     });
-    // Each bucket lies in one range: the concatenation keeps each bucket in pair order.
-    let mixed: Vec<MixedPair> = mixed.concat();
-    let mixed = (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed));
-    Some((classes, mixed))
-}
-
-/// Calls `f(pair, offset of its bucket in the range, extents, class)` for every admissible pair
-/// of `pairs` whose bucket is in `buckets`, in pair order.
-#[inline(always)]
-fn for_each_in_range<const D: usize>(
-    firsts: &[u32],
-    extents: &[[u8; D]],
-    (pairs, buckets): (Range<usize>, Range<usize>),
-    class_of: impl Fn(&[u8; D]) -> u8,
-    mut f: impl FnMut(u32, usize, &[u8; D], u8),
-) {
-    let scanned = firsts[pairs.clone()].iter().zip(&extents[pairs.clone()]);
-    for (pair, (first, e)) in (pairs.start..).zip(scanned) {
-        let offset = (*first as usize).wrapping_sub(buckets.start);
-        if e[0] != 0 && offset < buckets.len() {
-            f(pair as u32, offset, e, class_of(e));
-        }
-    }
 }
 
 /// Pairs per block of [`pair_spans`]; 4 in unit tests, so that their few pairs make several.
