@@ -21,6 +21,7 @@ pub mod output; //          files written whole or not at all
 pub mod progress; //        counts of long work, for a sink the program installs
 pub mod interrupt; //       a stop request long work polls (the program installs the signal handler)
 pub mod budget; //          the memory budget work is refused beyond
+pub mod zeroed; //          large zeroed arrays on huge pages (the store, the pre index)
 pub mod math; //            boxes, RK4, growth-bound exponentials, seeded RNG
 pub mod space; //           quantizers and the partition (zoom refinement)
 pub mod model; //           systems x' = f(x, u) and the delays of eq. (21)

@@ -19,6 +19,7 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use crate::math::DivU32;
+use crate::zeroed::ZeroedArray;
 
 /// The most axes an index serves: a pair's extents are packed into one `u32` beside it.
 pub const MAX_INDEX_DIM: usize = 4;
@@ -66,9 +67,9 @@ struct ShapeClass {
     /// The shape; 1 past the axes.
     extents: [u8; MAX_INDEX_DIM],
     /// Per cell, where its bucket starts in `pairs`, and the end (at most 2^32 - 1 pairs: `u32`).
-    ptr: Vec<u32>,
+    ptr: ZeroedArray<u32>,
     /// The pairs, by bucket, ascending within each.
-    pairs: Vec<u32>,
+    pairs: ZeroedArray<u32>,
 }
 
 /// The pairs of the shapes without a class, by the lowest cell of their box, each with that cell
@@ -320,7 +321,7 @@ fn buckets<const D: usize>(
     let spans = pair_spans(firsts, extents, range_len, n_cells.div_ceil(range_len));
     let scan = PairScan { firsts, extents, shapes: &shapes, class_of, range_len, spans };
     let mixed = size_buckets(&mut classes, &scan);
-    classes.par_iter_mut().for_each(|class| class.pairs = vec![0; sizes_to_starts(&mut class.ptr)]);
+    classes.par_iter_mut().for_each(|class| class.pairs = ZeroedArray::new(sizes_to_starts(&mut class.ptr)));
     fill_buckets(&mut classes, &scan);
     let mixed = (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed));
     Some((classes, mixed))
@@ -343,7 +344,11 @@ fn classes_of<const D: usize>(
             }
             let mut extents = [1; MAX_INDEX_DIM];
             extents[..D].copy_from_slice(e);
-            classes.push(ShapeClass { extents, ptr: vec![0; n_cells + 1], pairs: Vec::new() });
+            classes.push(ShapeClass {
+                extents,
+                ptr: ZeroedArray::new(n_cells + 1),
+                pairs: ZeroedArray::new(0),
+            });
             (classes.len() - 1) as u8
         })
         .collect();

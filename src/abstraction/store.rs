@@ -20,6 +20,7 @@ use crate::math::{BoxN, DivU32, Rk4};
 use crate::model::LANES;
 use crate::space::grid::{Cell, CellId, GridCell, Partition};
 use crate::space::quantize::Axis;
+use crate::zeroed::ZeroedArray;
 
 /// The largest number of (cell, input) pairs an abstraction may have: about 30 bytes of row
 /// pointers and counters per pair, so 2^28 pairs stay within the memory of a 24 GB machine even
@@ -438,7 +439,7 @@ enum Posts {
     /// Row pointers per pair `node * n_inputs + input` and the successors, ascending per row.
     Lists { ptr: Vec<usize>, cells: Vec<CellId> },
     /// Per pair the lowest cell of its box and `dim` extents (zeros: inadmissible).
-    Boxes { firsts: Vec<u32>, extents: Vec<u8>, strides: Vec<u32>, shape: Vec<u32> },
+    Boxes { firsts: ZeroedArray<u32>, extents: ZeroedArray<u8>, strides: Vec<u32>, shape: Vec<u32> },
 }
 
 /// The flags of one cell's inputs as bits, input `k` at bit `k`.
@@ -982,8 +983,8 @@ fn build_list_rows(
 /// A box store built in place: each chunk of [`ROW_CELLS`] cells is built into a worker's
 /// reused [`Row`] and copied to its slice of the final arrays, so that no row outlives its chunk.
 struct BoxStore {
-    firsts: Vec<u32>,
-    extents: Vec<u8>,
+    firsts: ZeroedArray<u32>,
+    extents: ZeroedArray<u8>,
     nominal: Vec<u32>,
     counts: RelationCounts,
     /// A box had more than 255 cells along an axis: the build is redone with lists.
@@ -1000,7 +1001,7 @@ fn build_box_store(
     let partition = over.partition();
     let (n_cells, n_inputs, dim) = (partition.n_cells(), over.inputs().n_inputs(), partition.dim());
     let (n_pairs, row_pairs) = (n_cells * n_inputs, (ROW_CELLS * n_inputs).max(1));
-    let (mut firsts, mut extents) = (vec![0u32; n_pairs], vec![0u8; n_pairs * dim]);
+    let (mut firsts, mut extents) = (ZeroedArray::new(n_pairs), ZeroedArray::new(n_pairs * dim));
     let keep = nominal == NominalSuccessors::Keep;
     let mut nominal_cells = if keep { vec![0u32; n_pairs] } else { Vec::new() };
     let n_chunks = n_cells.div_ceil(ROW_CELLS);
