@@ -468,9 +468,12 @@ impl Axis {
     /// The index of the cell holding `z` if the cells were equally wide: exact on uniform axes up
     /// to rounding, a first guess on others. At most the number of cells, so that a query far
     /// outside the axis (an obstacle to 1e308, say) cannot overflow the index arithmetic.
+    /// The offset is truncated to a signed integer (NaN: 0) and clamped there: a float clamp and
+    /// an unsigned conversion were a third of the build's box look-up.
+    #[inline(always)]
     fn guess(&self, z: f64) -> usize {
-        let cells = self.levels.len() as f64;
-        ((z - self.boundaries[0]) * self.cells_per_unit).clamp(0.0, cells) as usize
+        let offset = ((z - self.boundaries[0]) * self.cells_per_unit) as i64;
+        offset.clamp(0, self.levels.len() as i64) as usize
     }
 
     /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
