@@ -113,24 +113,42 @@ fn check_budget(over: &Overapproximation<'_>) -> Result<()> {
     Ok(())
 }
 
-/// The successors of a run of cells under every input, before storage: as boxes (`firsts`,
-/// `extents`) or, when the partition has zoom cells or a box is too wide, as lists.
-struct Row {
-    /// Successor count per input (lists).
+/// The successor lists of a run of cells under every input, before storage: the posts of a
+/// partition with zoom cells, or of boxes too wide for a byte.
+struct ListRow {
+    /// Successor count per input.
     counts: Vec<u32>,
-    /// The successors, concatenated in input order, each list ascending (lists).
+    /// The successors, concatenated in input order, each list ascending.
     succs: Vec<CellId>,
-    /// Per input, the lowest cell of the successor box (boxes).
-    firsts: Vec<u32>,
-    /// Per input, the box's extent per axis; zeros for an inadmissible input (boxes).
-    extents: Vec<u8>,
     /// The nominal successor's cell per input, [`NO_CELL`] if none; empty unless `keep_nominal`.
     nominal: Vec<u32>,
     keep_nominal: bool,
-    /// A box had more than 255 cells along an axis: the build is redone with lists.
-    too_wide: bool,
     /// The row's transitions, admissible pairs and self-loops, counted as they are pushed.
     counts_so_far: RelationCounts,
+}
+
+/// The successor boxes of a run of cells under every input, written in place into the run's
+/// part of the store's arrays (no copy, no allocation).
+struct BoxRow<'a> {
+    /// Per pair, the lowest cell of its successor box.
+    firsts: &'a mut [u32],
+    /// Per pair, the box's extent per axis; zeros for an inadmissible pair.
+    extents: &'a mut [u8],
+    /// Per pair, the nominal successor's cell, [`NO_CELL`] if none; empty unless `keep_nominal`.
+    nominal: &'a mut [u32],
+    keep_nominal: bool,
+    /// Pairs written so far.
+    pairs: usize,
+    /// A box had more than 255 cells along an axis: the build is redone with lists.
+    too_wide: bool,
+    /// The row's transitions, admissible pairs and self-loops, counted as they are written.
+    counts_so_far: RelationCounts,
+}
+
+/// Where a run of cells' successors go: lists, or boxes in place.
+enum Rows<'r, 'a> {
+    Lists(&'r mut ListRow),
+    Boxes(&'r mut BoxRow<'a>),
 }
 
 /// The counts of [`AbstractionStats`] that describe the relation: transitions, admissible pairs
@@ -173,41 +191,21 @@ pub enum NominalSuccessors {
     Skip,
 }
 
-impl Row {
+impl ListRow {
     /// Room for `n_pairs` (cell, input) pairs.
-    fn with_capacity(n_pairs: usize, dim: usize, boxes: bool, nominal: NominalSuccessors) -> Self {
-        let (lists, boxes) = (if boxes { 0 } else { n_pairs }, if boxes { n_pairs } else { 0 });
+    fn with_capacity(n_pairs: usize, nominal: NominalSuccessors) -> Self {
         let keep_nominal = nominal == NominalSuccessors::Keep;
-        Row {
-            counts: Vec::with_capacity(lists),
+        ListRow {
+            counts: Vec::with_capacity(n_pairs),
             succs: Vec::new(),
-            firsts: Vec::with_capacity(boxes),
-            extents: Vec::with_capacity(boxes * dim),
             nominal: Vec::with_capacity(if keep_nominal { n_pairs } else { 0 }),
             keep_nominal,
-            too_wide: false,
             counts_so_far: RelationCounts::default(),
         }
     }
 
-    /// Empties the row for the next chunk, keeping its capacity.
-    fn clear(&mut self) {
-        self.counts.clear();
-        self.succs.clear();
-        self.firsts.clear();
-        self.extents.clear();
-        self.nominal.clear();
-        self.too_wide = false;
-        self.counts_so_far = RelationCounts::default();
-    }
-
-    fn push_inadmissible(&mut self, dim: usize, boxes: bool) {
-        if boxes {
-            self.firsts.push(0);
-            self.extents.extend(std::iter::repeat_n(0, dim));
-        } else {
-            self.counts.push(0);
-        }
+    fn push_inadmissible(&mut self) {
+        self.counts.push(0);
         if self.keep_nominal {
             self.nominal.push(NO_CELL);
         }
@@ -217,7 +215,7 @@ impl Row {
     fn push_list(&mut self, over: &Overapproximation<'_>, own: CellId, reach: &BoxN) {
         let partition = over.partition();
         let Successors::Cells(range) = over.successors(reach) else {
-            return self.push_inadmissible(partition.dim(), false);
+            return self.push_inadmissible();
         };
         let before = self.succs.len();
         partition.for_each_in_range(&range, |id| self.succs.push(id));
@@ -228,9 +226,35 @@ impl Row {
             self.nominal.push(partition.cell_of(&reach.centre()).map_or(NO_CELL, |c| c.0));
         }
     }
+}
 
-    /// Appends the successor box of the reach box `[lo, hi]` (in input order) of the cell whose
-    /// grid index per axis is `own`, allocating nothing.
+impl<'a> BoxRow<'a> {
+    /// A row writing the pairs of `firsts` from the first on: their boxes into `extents` and,
+    /// unless `nominal` is empty, their nominal cells into `nominal`.
+    fn new(firsts: &'a mut [u32], extents: &'a mut [u8], nominal: &'a mut [u32]) -> Self {
+        let keep_nominal = !nominal.is_empty();
+        debug_assert!(!keep_nominal || nominal.len() == firsts.len());
+        let (pairs, too_wide, counts_so_far) = (0, false, RelationCounts::default());
+        BoxRow { firsts, extents, nominal, keep_nominal, pairs, too_wide, counts_so_far }
+    }
+
+    /// Whether every pair of the row has been written.
+    fn is_full(&self) -> bool {
+        self.pairs == self.firsts.len()
+    }
+
+    fn push_inadmissible(&mut self, dim: usize) {
+        let pair = self.pairs;
+        self.firsts[pair] = 0;
+        self.extents[pair * dim..(pair + 1) * dim].fill(0);
+        if self.keep_nominal {
+            self.nominal[pair] = NO_CELL;
+        }
+        self.pairs += 1;
+    }
+
+    /// Writes the successor box of the reach box `[lo, hi]` of the next pair (in input order) of
+    /// the cell whose grid index per axis is `own`.
     #[inline(always)]
     fn push_grid_box<const D: usize>(
         &mut self,
@@ -240,7 +264,7 @@ impl Row {
         hi: &[f64; D],
     ) {
         let Some(range) = over.successor_grid_box::<D>(lo, hi) else {
-            return self.push_inadmissible(D, true);
+            return self.push_inadmissible(D);
         };
         let strides = &over.partition().strides()[..D];
         let (mut first, mut successors, mut self_loop) = (0, 1, true);
@@ -254,18 +278,29 @@ impl Row {
             self.too_wide |= extent > usize::from(u8::MAX);
             extents[i] = extent.min(usize::from(u8::MAX)) as u8;
         }
-        self.firsts.push(first as u32);
-        self.extents.extend_from_slice(&extents);
+        let pair = self.pairs;
+        self.firsts[pair] = first as u32;
+        self.extents[pair * D..(pair + 1) * D].copy_from_slice(&extents);
         self.counts_so_far.add_pair(successors, self_loop);
         if self.keep_nominal {
             let centre: [f64; D] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
-            self.nominal.push(over.partition().cell_of(&centre).map_or(NO_CELL, |c| c.0));
+            self.nominal[pair] = over.partition().cell_of(&centre).map_or(NO_CELL, |c| c.0);
         }
+        self.pairs += 1;
     }
 
-    /// [`Row::push_grid_box`] for a box of `lo.len()` axes.
+    /// [`BoxRow::push_grid_box`] for a box of `lo.len()` axes.
     fn push_grid_box_of(&mut self, over: &Overapproximation<'_>, own: &[usize], lo: &[f64], hi: &[f64]) {
         with_box_dim!(lo.len(), D => self.push_grid_box::<D>(over, as_array(own), as_array(lo), as_array(hi)));
+    }
+}
+
+impl Rows<'_, '_> {
+    fn push_inadmissible(&mut self, dim: usize) {
+        match self {
+            Rows::Lists(row) => row.push_inadmissible(),
+            Rows::Boxes(row) => row.push_inadmissible(dim),
+        }
     }
 }
 
@@ -282,17 +317,19 @@ fn build_row(
     classes: Option<&ClassMotions>,
     cell: &Cell,
     rk4: &mut Rk4,
-    row: &mut Row,
-    boxes: bool,
+    rows: &mut Rows<'_, '_>,
 ) -> Result<()> {
     let dim = over.partition().dim();
     let translated = classes.map(|classes| (classes, classes.class_of(cell.id), over.nominal_start(cell)));
     let (mut lo, mut hi) = ([0.0f64; MAX_BOX_DIM], [0.0f64; MAX_BOX_DIM]);
-    let own = if boxes { grid_index(over.partition(), cell.id) } else { [0; MAX_BOX_DIM] };
+    let own = match rows {
+        Rows::Boxes(_) => grid_index(over.partition(), cell.id),
+        Rows::Lists(_) => [0; MAX_BOX_DIM],
+    };
     let own = &own[..dim];
     for input in over.inputs().input_ids() {
-        match (&translated, boxes) {
-            (Some((classes, class, start)), true) => {
+        match (&translated, &mut *rows) {
+            (Some((classes, class, start)), Rows::Boxes(row)) => {
                 let (displacement, radius) = classes.motion(*class, input);
                 for i in 0..dim {
                     let centre = start[i] + displacement[i];
@@ -300,16 +337,16 @@ fn build_row(
                 }
                 row.push_grid_box_of(over, own, &lo[..dim], &hi[..dim]);
             }
-            (Some((classes, class, start)), false) => {
+            (Some((classes, class, start)), Rows::Lists(row)) => {
                 let (displacement, radius) = classes.motion(*class, input);
                 let centre: Vec<f64> = start.iter().zip(displacement).map(|(s, d)| s + d).collect();
                 row.push_list(over, cell.id, &BoxN::around(&centre, radius));
             }
-            (None, true) => {
+            (None, Rows::Boxes(row)) => {
                 over.reach_bounds(cell, input, rk4, &mut lo[..dim], &mut hi[..dim])?;
                 row.push_grid_box_of(over, own, &lo[..dim], &hi[..dim]);
             }
-            (None, false) => row.push_list(over, cell.id, &over.reach_box(cell, input, rk4)?),
+            (None, Rows::Lists(row)) => row.push_list(over, cell.id, &over.reach_box(cell, input, rk4)?),
         }
     }
     Ok(())
@@ -350,14 +387,13 @@ fn build_group(
     classes: Option<&ClassMotions>,
     scratch: &mut Scratch,
     group: usize,
-    row: &mut Row,
-    boxes: bool,
+    rows: &mut Rows<'_, '_>,
 ) -> Result<()> {
     let Scratch { rk4, cells, lo, hi } = scratch;
     let cells = &cells[..group];
-    if classes.is_some() || !boxes {
-        return cells.iter().try_for_each(|cell| build_row(over, classes, cell, rk4, row, boxes));
-    }
+    let (None, Rows::Boxes(row)) = (classes, &mut *rows) else {
+        return cells.iter().try_for_each(|cell| build_row(over, classes, cell, rk4, rows));
+    };
     let (dim, n_inputs) = (over.partition().dim(), over.inputs().n_inputs());
     let block = LANES * dim;
     for (input, (lo, hi)) in
@@ -375,7 +411,7 @@ fn push_group<const D: usize>(
     cells: &[Cell],
     n_inputs: usize,
     (lo, hi): (&[f64], &[f64]),
-    row: &mut Row,
+    row: &mut BoxRow<'_>,
 ) {
     let (lo, hi) = (lo.as_chunks::<D>().0, hi.as_chunks::<D>().0);
     let axes = over.partition().axes();
@@ -766,7 +802,7 @@ impl Abstraction {
     }
 
     /// The store from per-cell list rows.
-    fn from_rows(n_cells: usize, n_inputs: usize, rows: Vec<Row>) -> Self {
+    fn from_rows(n_cells: usize, n_inputs: usize, rows: Vec<ListRow>) -> Self {
         let n_transitions: usize = rows.iter().map(|r| r.succs.len()).sum();
         let counts = rows.iter().fold(RelationCounts::default(), |a, r| a.sum(r.counts_so_far));
         let mut ptr = Vec::with_capacity(n_cells * n_inputs + 1);
@@ -956,23 +992,24 @@ impl Abstraction {
     }
 }
 
-/// The successor lists of every cell, in parallel: one [`Row`] per chunk of [`ROW_CELLS`] cells.
+/// The successor lists of every cell, in parallel: one [`ListRow`] per chunk of [`ROW_CELLS`]
+/// cells.
 fn build_list_rows(
     over: &Overapproximation<'_>,
     classes: Option<&ClassMotions>,
     skip: &[bool],
     nominal: NominalSuccessors,
-) -> Result<Vec<Row>> {
+) -> Result<Vec<ListRow>> {
     let partition = over.partition();
-    let (n_cells, n_inputs, dim) = (partition.n_cells(), over.inputs().n_inputs(), partition.dim());
+    let (n_cells, n_inputs) = (partition.n_cells(), over.inputs().n_inputs());
     let task = crate::progress::Task::new("abstraction: cells", n_cells as u64);
     (0..n_cells.div_ceil(ROW_CELLS))
         .into_par_iter()
         .map_init(
             || Scratch::new(partition, n_inputs),
-            |scratch, chunk| -> Result<Row> {
-                let mut row = Row::with_capacity(ROW_CELLS * n_inputs, dim, false, nominal);
-                let built = build_chunk(over, classes, skip, scratch, chunk, &mut row, false)?;
+            |scratch, chunk| -> Result<ListRow> {
+                let mut row = ListRow::with_capacity(ROW_CELLS * n_inputs, nominal);
+                let built = build_chunk(over, classes, skip, scratch, chunk, &mut Rows::Lists(&mut row))?;
                 task.advance(built as u64);
                 Ok(row)
             },
@@ -980,8 +1017,8 @@ fn build_list_rows(
         .collect()
 }
 
-/// A box store built in place: each chunk of [`ROW_CELLS`] cells is built into a worker's
-/// reused [`Row`] and copied to its slice of the final arrays, so that no row outlives its chunk.
+/// A box store built in place: each chunk of [`ROW_CELLS`] cells writes its pairs into its part
+/// of the final arrays through a [`BoxRow`].
 struct BoxStore {
     firsts: ZeroedArray<u32>,
     extents: ZeroedArray<u8>,
@@ -1017,13 +1054,11 @@ fn build_box_store(
         .zip(nominal_chunks)
         .enumerate()
         .map_init(
-            || (Scratch::new(partition, n_inputs), Row::with_capacity(row_pairs, dim, true, nominal)),
-            |(scratch, row), (chunk, ((firsts, extents), nominal))| -> Result<(RelationCounts, bool)> {
-                row.clear();
-                let built = build_chunk(over, classes, skip, scratch, chunk, row, true)?;
-                firsts.copy_from_slice(&row.firsts);
-                extents.copy_from_slice(&row.extents);
-                nominal.copy_from_slice(&row.nominal);
+            || Scratch::new(partition, n_inputs),
+            |scratch, (chunk, ((firsts, extents), nominal))| -> Result<(RelationCounts, bool)> {
+                let mut row = BoxRow::new(firsts, extents, nominal);
+                let built = build_chunk(over, classes, skip, scratch, chunk, &mut Rows::Boxes(&mut row))?;
+                debug_assert!(row.is_full());
                 task.advance(built as u64);
                 Ok((row.counts_so_far, row.too_wide))
             },
@@ -1034,16 +1069,15 @@ fn build_box_store(
     Ok(BoxStore { firsts, extents, nominal: nominal_cells, counts, too_wide })
 }
 
-/// Appends the rows of the cells of `chunk` (the `chunk`-th run of [`ROW_CELLS`] cells) to `row`
-/// and returns the number of cells.
+/// Appends the successors of the cells of `chunk` (the `chunk`-th run of [`ROW_CELLS`] cells) to
+/// `rows` and returns the number of cells.
 fn build_chunk(
     over: &Overapproximation<'_>,
     classes: Option<&ClassMotions>,
     skip: &[bool],
     scratch: &mut Scratch,
     chunk: usize,
-    row: &mut Row,
-    boxes: bool,
+    rows: &mut Rows<'_, '_>,
 ) -> Result<usize> {
     crate::interrupt::check("the abstraction")?;
     let partition = over.partition();
@@ -1053,19 +1087,19 @@ fn build_chunk(
     let mut group = 0;
     for c in cells.clone() {
         if skip.get(c) == Some(&true) {
-            build_group(over, classes, scratch, group, row, boxes)?;
+            build_group(over, classes, scratch, group, rows)?;
             group = 0;
-            (0..n_inputs).for_each(|_| row.push_inadmissible(dim, boxes));
+            (0..n_inputs).for_each(|_| rows.push_inadmissible(dim));
             continue;
         }
         partition.cell_into(CellId(c as u32), &mut scratch.cells[group]);
         group += 1;
         if group == LANES {
-            build_group(over, classes, scratch, group, row, boxes)?;
+            build_group(over, classes, scratch, group, rows)?;
             group = 0;
         }
     }
-    build_group(over, classes, scratch, group, row, boxes)?;
+    build_group(over, classes, scratch, group, rows)?;
     Ok(cells.len())
 }
 
