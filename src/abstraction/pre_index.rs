@@ -10,9 +10,9 @@
 //! shapes share one set of buckets, found through a bitmap of the occupied ones; a query reads
 //! their rows below the largest extents and tests each pair's extents. DC-DC: one class (the
 //! 2 x 2 boxes, 96 % of the pairs), the other 6 shapes mixed; the vehicle: all 8 shapes are
-//! classes. Building it visits each pair three times where the
-//! [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each transition twice (DC-DC:
-//! 932,918 admissible pairs against 3,782,927 transitions).
+//! classes. Building it visits each pair twice (three times without the build's
+//! [`ShapeTally`]) where the [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each
+//! transition twice (DC-DC: 932,918 admissible pairs against 3,782,927 transitions).
 
 use std::ops::Range;
 
@@ -35,6 +35,7 @@ pub const MAX_BUCKETS_PER_QUERY: usize = 64;
 const CELLS_PER_CLASS_PAIR: usize = 4;
 
 /// Packs up to [`MAX_INDEX_DIM`] bytes into a `u32`, byte `i` at bits `8i..8i + 8`.
+#[inline(always)]
 fn pack(bytes: impl Iterator<Item = u8>) -> u32 {
     bytes.enumerate().fold(0, |packed, (i, b)| packed | (u32::from(b) << (8 * i)))
 }
@@ -171,17 +172,32 @@ impl BoxPreIndex {
     /// cell's grid index by one division per axis, and a run of buckets needs stride 1 last), or
     /// if a query would read more than [`MAX_BUCKETS_PER_QUERY`] buckets.
     pub fn build(firsts: &[u32], extents: &[u8], strides: &[u32], shape: &[u32]) -> Option<BoxPreIndex> {
-        let n_cells = shape.iter().map(|n| *n as usize).product::<usize>();
-        BoxPreIndex::build_with(firsts, extents, strides, shape, n_cells.div_ceil(CELLS_PER_CLASS_PAIR))
+        BoxPreIndex::build_with_shapes(firsts, extents, strides, shape, None)
     }
 
-    /// [`BoxPreIndex::build`] with a class for every shape of at least `min_class_pairs` pairs.
+    /// [`BoxPreIndex::build`] from the tally of the admissible boxes' shapes in pair order, as
+    /// the build counted them while writing them (`None`: counted here, in one more pass).
+    pub fn build_with_shapes(
+        firsts: &[u32],
+        extents: &[u8],
+        strides: &[u32],
+        shape: &[u32],
+        tally: Option<ShapeTally>,
+    ) -> Option<BoxPreIndex> {
+        let n_cells = shape.iter().map(|n| *n as usize).product::<usize>();
+        let min_class_pairs = n_cells.div_ceil(CELLS_PER_CLASS_PAIR);
+        BoxPreIndex::build_with(firsts, extents, strides, shape, min_class_pairs, tally)
+    }
+
+    /// [`BoxPreIndex::build_with_shapes`] with a class for every shape of at least
+    /// `min_class_pairs` pairs.
     fn build_with(
         firsts: &[u32],
         extents: &[u8],
         strides: &[u32],
         shape: &[u32],
         min_class_pairs: usize,
+        tally: Option<ShapeTally>,
     ) -> Option<BoxPreIndex> {
         let dim = strides.len();
         let row_major = (0..dim).all(|i| strides[i] == shape[i + 1..].iter().product::<u32>());
@@ -190,10 +206,10 @@ impl BoxPreIndex {
         }
         let n_cells = shape.iter().map(|n| *n as usize).product::<usize>();
         let (classes, mixed) = match dim {
-            1 => buckets::<1>(firsts, extents, n_cells, min_class_pairs)?,
-            2 => buckets::<2>(firsts, extents, n_cells, min_class_pairs)?,
-            3 => buckets::<3>(firsts, extents, n_cells, min_class_pairs)?,
-            4 => buckets::<4>(firsts, extents, n_cells, min_class_pairs)?,
+            1 => buckets::<1>(firsts, extents, n_cells, min_class_pairs, tally)?,
+            2 => buckets::<2>(firsts, extents, n_cells, min_class_pairs, tally)?,
+            3 => buckets::<3>(firsts, extents, n_cells, min_class_pairs, tally)?,
+            4 => buckets::<4>(firsts, extents, n_cells, min_class_pairs, tally)?,
             _ => return None,
         };
         let mut index = BoxPreIndex {
@@ -304,18 +320,27 @@ fn sizes_to_starts(ptr: &mut [u32]) -> usize {
 }
 
 /// The classes and the mixed buckets of the boxes of `D` axes, by a counting sort: one pass
-/// counts the shapes, one the buckets' sizes, one places the pairs. The last two run in parallel
-/// over ranges of buckets (cells), each task reading the pairs that may reach its range
-/// ([`pair_spans`]) and keeping those that do, so the index does not depend on the number of
-/// threads.
+/// counts the shapes (unless `tally` has them), one the buckets' sizes, one places the pairs. The
+/// last two run in parallel over ranges of buckets (cells), each task reading the pairs that may
+/// reach its range ([`pair_spans`]) and keeping those that do, so the index does not depend on
+/// the number of threads.
 fn buckets<const D: usize>(
     firsts: &[u32],
     extents: &[u8],
     n_cells: usize,
     min_class_pairs: usize,
+    tally: Option<ShapeTally>,
 ) -> Option<(Vec<ShapeClass>, Option<MixedShapes>)> {
     let (extents, _) = extents.as_chunks::<D>();
-    let shapes = ShapeCounts::of(extents)?;
+    let tally = tally.unwrap_or_else(|| ShapeCounts::tally(extents));
+    // Past MAX_BUCKETS_PER_QUERY shapes the counts depend on how the pairs were split; both
+    // sides are then None.
+    debug_assert_eq!(
+        ShapeCounts::<D>::of(tally.clone()).map(|counts| counts.shapes),
+        ShapeCounts::<D>::of(ShapeCounts::tally(extents)).map(|counts| counts.shapes),
+        "the tally given is not the boxes'"
+    );
+    let shapes = ShapeCounts::of(tally)?;
     let (mut classes, max_extents, class_of) = classes_of(&shapes, n_cells, min_class_pairs);
     let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
     let spans = pair_spans(firsts, extents, range_len, n_cells.div_ceil(range_len));
@@ -507,40 +532,72 @@ impl ShapeClass {
     }
 }
 
-/// The shapes of the admissible boxes of a chunk of pairs and their counts, in the order first
-/// met; `None` above [`MAX_BUCKETS_PER_QUERY`] shapes. Neighbouring pairs mostly share a shape:
-/// a run of one shape is counted in a register and added when the shape changes.
-fn histogram<const D: usize>(extents: &[[u8; D]]) -> Option<Vec<([u8; D], usize)>> {
-    let mut shapes = Vec::new();
-    let mut admissible = extents.iter().filter(|e| e[0] != 0);
-    let Some(mut shape) = admissible.next() else {
-        return Some(shapes);
-    };
-    let mut run = 1;
-    for e in admissible {
-        if e == shape {
-            run += 1;
-        } else {
-            add_shape(&mut shapes, *shape, run)?;
-            (shape, run) = (e, 1);
-        }
-    }
-    add_shape(&mut shapes, *shape, run)?;
-    Some(shapes)
+/// The shapes of admissible boxes and their counts, in the order first met, tallied as the boxes
+/// come: neighbouring pairs mostly share a shape, so a run of one shape is counted in a register
+/// and added when the shape changes. The build tallies its boxes as it writes them, which saves
+/// the index a pass over the pairs ([`BoxPreIndex::build_with_shapes`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ShapeTally {
+    /// Each shape (its extents packed by [`pack`]) and its number of pairs, in the order first
+    /// met, without the current run.
+    shapes: Vec<(u32, usize)>,
+    /// The current run's shape and length (0: none).
+    run_shape: u32,
+    run: usize,
+    /// A shape after the [`MAX_BUCKETS_PER_QUERY`]-th came: no index (the counts kept then
+    /// depend on how the pairs were split into tallies).
+    too_many: bool,
 }
 
-/// Adds `n` pairs of shape `e` to the counts and returns its position; `None` if it would be
-/// shape number [`MAX_BUCKETS_PER_QUERY`] + 1.
-fn add_shape<const D: usize>(shapes: &mut Vec<([u8; D], usize)>, e: [u8; D], n: usize) -> Option<usize> {
-    if let Some(k) = shapes.iter().position(|(s, _)| *s == e) {
-        shapes[k].1 += n;
-        return Some(k);
+impl ShapeTally {
+    /// Counts one admissible box of at most [`MAX_INDEX_DIM`] axes (every extent at least 1).
+    #[inline(always)]
+    pub fn add(&mut self, extents: &[u8]) {
+        debug_assert!(extents.len() <= MAX_INDEX_DIM && extents.iter().all(|e| *e > 0));
+        let shape = pack(extents.iter().copied());
+        if shape == self.run_shape {
+            self.run += 1;
+        } else {
+            self.end_run();
+            (self.run_shape, self.run) = (shape, 1);
+        }
     }
-    if shapes.len() == MAX_BUCKETS_PER_QUERY {
-        return None;
+
+    /// The tally of these pairs followed by `next`'s.
+    pub fn then(mut self, mut next: ShapeTally) -> ShapeTally {
+        self.end_run();
+        next.end_run();
+        for (shape, n) in next.shapes {
+            self.count(shape, n);
+        }
+        self.too_many |= next.too_many;
+        self
     }
-    shapes.push((e, n));
-    Some(shapes.len() - 1)
+
+    /// The tally of the admissible boxes among `extents`, in order.
+    fn of<const D: usize>(extents: &[[u8; D]]) -> ShapeTally {
+        let mut tally = ShapeTally::default();
+        extents.iter().filter(|e| e[0] != 0).for_each(|e| tally.add(e));
+        tally
+    }
+
+    /// Adds the current run to the shapes.
+    fn end_run(&mut self) {
+        if self.run > 0 {
+            self.count(self.run_shape, self.run);
+            (self.run_shape, self.run) = (0, 0);
+        }
+    }
+
+    fn count(&mut self, shape: u32, n: usize) {
+        if let Some(k) = self.shapes.iter().position(|(s, _)| *s == shape) {
+            self.shapes[k].1 += n;
+        } else if self.shapes.len() == MAX_BUCKETS_PER_QUERY {
+            self.too_many = true;
+        } else {
+            self.shapes.push((shape, n));
+        }
+    }
 }
 
 /// The distinct box shapes of `D` axes of the admissible pairs and their counts.
@@ -554,18 +611,22 @@ struct ShapeCounts<const D: usize> {
 }
 
 impl<const D: usize> ShapeCounts<D> {
-    /// The shapes of the admissible boxes (extents 0: inadmissible), counted in parallel over
-    /// chunks of pairs merged in order, or `None` if a query would read more than
-    /// [`MAX_BUCKETS_PER_QUERY`] buckets (which also bounds the number of shapes).
-    fn of(extents: &[[u8; D]]) -> Option<Self> {
+    /// The tally of the admissible boxes (extents 0: inadmissible), in parallel over chunks of
+    /// pairs merged in order.
+    fn tally(extents: &[[u8; D]]) -> ShapeTally {
         let chunk = extents.len().div_ceil(rayon::current_num_threads()).max(1);
-        let shapes =
-            (extents.par_chunks(chunk).map(histogram)).try_reduce(Vec::new, |mut shapes, more| {
-                for (e, n) in more {
-                    add_shape(&mut shapes, e, n)?;
-                }
-                Some(shapes)
-            })?;
+        (extents.par_chunks(chunk).map(ShapeTally::of)).reduce(ShapeTally::default, ShapeTally::then)
+    }
+
+    /// The shapes of a tally, or `None` if a query would read more than
+    /// [`MAX_BUCKETS_PER_QUERY`] buckets (which also bounds the number of shapes).
+    fn of(tally: ShapeTally) -> Option<Self> {
+        let tally = tally.then(ShapeTally::default());
+        if tally.too_many {
+            return None;
+        }
+        let unpack = |shape: u32| -> [u8; D] { std::array::from_fn(|i| (shape >> (8 * i)) as u8) };
+        let shapes: Vec<([u8; D], usize)> = tally.shapes.iter().map(|(s, n)| (unpack(*s), *n)).collect();
         let mut max_extents = [1u8; D];
         for (s, _) in &shapes {
             max_extents.iter_mut().zip(s).for_each(|(m, e)| *m = (*m).max(*e));
@@ -623,7 +684,7 @@ mod tests {
         match split {
             None => BoxPreIndex::build(firsts, extents, strides, shape),
             Some(min_class_pairs) => {
-                BoxPreIndex::build_with(firsts, extents, strides, shape, min_class_pairs)
+                BoxPreIndex::build_with(firsts, extents, strides, shape, min_class_pairs, None)
             }
         }
         .expect("narrow")
@@ -675,6 +736,29 @@ mod tests {
         // Column-major strides of a 2 x 3 grid.
         assert!(BoxPreIndex::build(&[0], &[1, 1], &[1, 2], &[2, 3]).is_none());
         assert!(BoxPreIndex::build(&[0], &[1, 1], &[3, 1], &[2, 3]).is_some());
+    }
+
+    /// A hand-counted tally: runs of one shape, a shape met again after another, inadmissible
+    /// pairs skipped, and the same pairs tallied in two parts and merged.
+    #[test]
+    fn tally_counts_shapes_in_the_order_first_met() {
+        let extents: [[u8; 2]; 7] = [[2, 2], [2, 2], [0, 0], [1, 3], [2, 2], [0, 0], [1, 3]];
+        let whole = ShapeTally::of(&extents).then(ShapeTally::default());
+        assert_eq!(whole.shapes, vec![(0x0202, 3), (0x0301, 2)]);
+        for split in 0..=extents.len() {
+            let (a, b) = extents.split_at(split);
+            assert_eq!(ShapeTally::of(a).then(ShapeTally::of(b)), whole, "split at {split}");
+        }
+        let counts = ShapeCounts::<2>::of(whole).expect("narrow");
+        assert_eq!(counts.shapes, vec![([2, 2], 3), ([1, 3], 2)]);
+        assert_eq!(counts.max_extents, [2, 3]);
+        // One shape too many: no index.
+        let many: Vec<[u8; 2]> = (1..=8).flat_map(|i| (1..=9).map(move |j| [i, j])).collect();
+        assert_eq!(many.len(), MAX_BUCKETS_PER_QUERY + 8);
+        assert!(ShapeTally::of(&many).too_many);
+        assert!(
+            ShapeTally::of(&many[..MAX_BUCKETS_PER_QUERY]).then(ShapeTally::default()).shapes.len() == 64
+        );
     }
 
     /// The packed test against the plain one, for every extent and offset an index allows.
@@ -730,8 +814,18 @@ mod tests {
                 }
                 firsts.push(first);
             }
-            let build = || BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs);
+            let build = || BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs, None);
             let index = build().expect("extents below 4");
+            // The shapes tallied as a build would, in two runs of pairs merged, give the same index.
+            let tally = |pairs: std::ops::Range<usize>| {
+                let mut tally = ShapeTally::default();
+                pairs.map(|p| &extents[p * dim..(p + 1) * dim]).filter(|e| e[0] != 0).for_each(|e| tally.add(e));
+                tally
+            };
+            let half = firsts.len() / 2;
+            let tallied = tally(0..half).then(tally(half..firsts.len()));
+            let from_tally = BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs, Some(tallied));
+            proptest::prop_assert_eq!(from_tally.as_ref(), Some(&index), "from a tally");
             let (one, three) = pools();
             proptest::prop_assert_eq!(one.install(build), Some(index.clone()), "on one thread");
             proptest::prop_assert_eq!(three.install(build), Some(index.clone()), "on three threads");

@@ -13,7 +13,7 @@ use crate::abstraction::inputs::InputId;
 use crate::abstraction::invariance::ClassMotions;
 use crate::abstraction::overapprox::{Overapproximation, Successors};
 use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
-use crate::abstraction::pre_index::BoxPreIndex;
+use crate::abstraction::pre_index::{BoxPreIndex, MAX_INDEX_DIM, ShapeTally};
 use crate::abstraction::pre_lists::{self, PairSink, PreLists, Transitions};
 use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
@@ -143,6 +143,9 @@ struct BoxRow<'a> {
     too_wide: bool,
     /// The row's transitions, admissible pairs and self-loops, counted as they are written.
     counts_so_far: RelationCounts,
+    /// The shapes of its admissible boxes, for the pre index (boxes of at most
+    /// [`MAX_INDEX_DIM`] axes).
+    shapes: ShapeTally,
 }
 
 /// Where a run of cells' successors go: lists, or boxes in place.
@@ -234,8 +237,9 @@ impl<'a> BoxRow<'a> {
     fn new(firsts: &'a mut [u32], extents: &'a mut [u8], nominal: &'a mut [u32]) -> Self {
         let keep_nominal = !nominal.is_empty();
         debug_assert!(!keep_nominal || nominal.len() == firsts.len());
-        let (pairs, too_wide, counts_so_far) = (0, false, RelationCounts::default());
-        BoxRow { firsts, extents, nominal, keep_nominal, pairs, too_wide, counts_so_far }
+        let (pairs, too_wide, counts_so_far, shapes) =
+            (0, false, RelationCounts::default(), ShapeTally::default());
+        BoxRow { firsts, extents, nominal, keep_nominal, pairs, too_wide, counts_so_far, shapes }
     }
 
     /// Whether every pair of the row has been written.
@@ -282,6 +286,9 @@ impl<'a> BoxRow<'a> {
         self.firsts[pair] = first as u32;
         self.extents[pair * D..(pair + 1) * D].copy_from_slice(&extents);
         self.counts_so_far.add_pair(successors, self_loop);
+        if D <= MAX_INDEX_DIM {
+            self.shapes.add(&extents);
+        }
         if self.keep_nominal {
             let centre: [f64; D] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
             self.nominal[pair] = over.partition().cell_of(&centre).map_or(NO_CELL, |c| c.0);
@@ -696,9 +703,10 @@ impl PreRelation {
     /// The pre relation of the posts: an index of the boxes where a query reads at most
     /// [`MAX_BUCKETS_PER_QUERY`](crate::abstraction::pre_index::MAX_BUCKETS_PER_QUERY) buckets,
     /// lists otherwise.
-    fn of(posts: &Posts, n_cells: usize) -> PreRelation {
+    /// `shapes` is the tally of the boxes' shapes if the build counted them.
+    fn of(posts: &Posts, n_cells: usize, shapes: Option<ShapeTally>) -> PreRelation {
         if let Posts::Boxes { firsts, extents, strides, shape } = posts
-            && let Some(index) = BoxPreIndex::build(firsts, extents, strides, shape)
+            && let Some(index) = BoxPreIndex::build_with_shapes(firsts, extents, strides, shape, shapes)
         {
             return PreRelation::Index(index);
         }
@@ -818,12 +826,12 @@ impl Abstraction {
             cells.extend(row.succs);
             nominal.extend(row.nominal);
         }
-        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr, cells }, nominal, Some(counts))
+        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr, cells }, nominal, Some(counts), None)
     }
 
     /// The store from a box store built in place.
     fn from_box_store(partition: &Partition, n_inputs: usize, store: BoxStore) -> Self {
-        let BoxStore { firsts, extents, nominal, counts, .. } = store;
+        let BoxStore { firsts, extents, nominal, counts, shapes, .. } = store;
         let strides = partition.strides().iter().map(|s| *s as u32).collect();
         let shape = partition.axes().iter().map(|a| a.n_cells() as u32).collect();
         Abstraction::from_posts(
@@ -832,6 +840,7 @@ impl Abstraction {
             Posts::Boxes { firsts, extents, strides, shape },
             nominal,
             Some(counts),
+            Some(shapes),
         )
     }
 
@@ -847,20 +856,23 @@ impl Abstraction {
         nominal: Vec<Option<CellId>>,
     ) -> Self {
         let nominal = nominal.into_iter().map(|c| c.map_or(NO_CELL, |c| c.0)).collect();
-        Abstraction::from_posts(n_cells, n_inputs, Posts::Lists { ptr: post_ptr, cells: post }, nominal, None)
+        let posts = Posts::Lists { ptr: post_ptr, cells: post };
+        Abstraction::from_posts(n_cells, n_inputs, posts, nominal, None, None)
     }
 
-    /// Builds the pre relation and computes the figures; `counts` are the relation's counts if the
-    /// rows counted them as they were built, else they are counted here.
+    /// Builds the pre relation and computes the figures; `counts` are the relation's counts and
+    /// `shapes` the tally of its boxes' shapes if the rows counted them as they were built, else
+    /// they are counted here.
     fn from_posts(
         n_cells: usize,
         n_inputs: usize,
         posts: Posts,
         nominal: Vec<u32>,
         counts: Option<RelationCounts>,
+        shapes: Option<ShapeTally>,
     ) -> Self {
         let encoding = Instant::now();
-        let pre = PreRelation::of(&posts, n_cells);
+        let pre = PreRelation::of(&posts, n_cells, shapes);
         let pre_secs = encoding.elapsed().as_secs_f64();
         let RelationCounts { transitions, admissible_pairs, self_loops } =
             counts.unwrap_or_else(|| posts.count(n_inputs));
@@ -1024,6 +1036,9 @@ struct BoxStore {
     extents: ZeroedArray<u8>,
     nominal: Vec<u32>,
     counts: RelationCounts,
+    /// The shapes of the admissible boxes in pair order (boxes of at most [`MAX_INDEX_DIM`]
+    /// axes).
+    shapes: ShapeTally,
     /// A box had more than 255 cells along an axis: the build is redone with lists.
     too_wide: bool,
 }
@@ -1048,25 +1063,27 @@ fn build_box_store(
         (0..n_chunks).map(|_| Default::default()).collect()
     };
     let task = crate::progress::Task::new("abstraction: cells", n_cells as u64);
-    let chunks: Vec<(RelationCounts, bool)> = firsts
+    let chunks: Vec<(RelationCounts, bool, ShapeTally)> = firsts
         .par_chunks_mut(row_pairs)
         .zip(extents.par_chunks_mut(row_pairs * dim))
         .zip(nominal_chunks)
         .enumerate()
         .map_init(
             || Scratch::new(partition, n_inputs),
-            |scratch, (chunk, ((firsts, extents), nominal))| -> Result<(RelationCounts, bool)> {
+            |scratch, (chunk, ((firsts, extents), nominal))| -> Result<(RelationCounts, bool, ShapeTally)> {
                 let mut row = BoxRow::new(firsts, extents, nominal);
                 let built = build_chunk(over, classes, skip, scratch, chunk, &mut Rows::Boxes(&mut row))?;
                 debug_assert!(row.is_full());
                 task.advance(built as u64);
-                Ok((row.counts_so_far, row.too_wide))
+                Ok((row.counts_so_far, row.too_wide, row.shapes))
             },
         )
         .collect::<Result<_>>()?;
-    let counts = chunks.iter().fold(RelationCounts::default(), |a, (c, _)| a.sum(*c));
-    let too_wide = chunks.iter().any(|(_, wide)| *wide);
-    Ok(BoxStore { firsts, extents, nominal: nominal_cells, counts, too_wide })
+    let counts = chunks.iter().fold(RelationCounts::default(), |a, (c, ..)| a.sum(*c));
+    let too_wide = chunks.iter().any(|(_, wide, _)| *wide);
+    // The chunks in cell order: their tallies in pair order.
+    let shapes = chunks.into_iter().fold(ShapeTally::default(), |a, (.., shapes)| a.then(shapes));
+    Ok(BoxStore { firsts, extents, nominal: nominal_cells, counts, shapes, too_wide })
 }
 
 /// Appends the successors of the cells of `chunk` (the `chunk`-th run of [`ROW_CELLS`] cells) to
@@ -1215,6 +1232,9 @@ mod tests {
         }
         assert!(a.n_transitions() > 100_000);
         assert!(index.n_classes() >= 1, "a real world's common shapes have classes");
+        // The index from the shapes the build tallied is the one the boxes give by themselves.
+        let Posts::Boxes { firsts, extents, strides, shape } = &a.posts else { unreachable!() };
+        assert_eq!(BoxPreIndex::build(firsts, extents, strides, shape).as_ref(), Some(index));
     }
 
     /// The linear pass over admissibility visits every pair once, in pair order, and agrees
