@@ -8,7 +8,10 @@
 //! `madvise(MADV_HUGEPAGE)`, so that one fault brings 2 MiB (Linux with transparent huge pages
 //! set to `always` or `madvise`). Where the map or the advice is refused (another system, huge
 //! pages off), the array is an ordinary map or a `Vec`: the contents are the same, only the
-//! first writes are slower.
+//! first writes are slower. With the kernel's default `defrag` setting (`madvise`) a fault in
+//! such a map may compact memory before it finds a huge page; on these machines none did
+//! (`compact_stall` 0 and `thp_fault_fallback` 0 in `/proc/vmstat` after some 18,000 huge-page
+//! faults).
 
 use std::ops::{Deref, DerefMut};
 
