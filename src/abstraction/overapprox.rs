@@ -11,6 +11,7 @@ use crate::math::{BoxN, LinearGrowth, Rk4};
 use crate::model::enclosure::{EnclosureFailure, enclose_flow};
 use crate::model::{Dynamics, LANES, metzler_bound_violation};
 use crate::space::grid::{Cell, CellId, CellRange, Partition};
+use crate::space::quantize::AxisLookup;
 
 /// The successors of one (cell, input) pair before storage.
 #[derive(Debug, Clone, PartialEq)]
@@ -511,26 +512,17 @@ impl<'a> Overapproximation<'a> {
         Ok(())
     }
 
-    /// [`Overapproximation::successors`] of the box `[lo, hi]` of `D` axes on a partition without
-    /// zoom cells, without allocating: the grid index range of each axis, or `None` if the input
-    /// is inadmissible. The axes are a constant so that the build's hot loop unrolls.
+    /// The look-up of successor boxes of `D` axes on a partition without zoom cells
+    /// ([`GridLookup::successor_grid_box`]).
     #[inline(always)]
-    pub fn successor_grid_box<const D: usize>(
-        &self,
-        lo: &[f64; D],
-        hi: &[f64; D],
-    ) -> Option<[(usize, usize); D]> {
-        let (domain, axes) = (&self.domain, &self.partition.axes()[..D]);
-        let inside =
-            (0..D).fold(true, |inside, i| inside & (domain.lo[i] <= lo[i]) & (hi[i] <= domain.hi[i]));
-        if self.params.overflow == Overflow::Inadmissible && !inside {
-            return None;
+    pub fn grid_lookup<const D: usize>(&self) -> GridLookup<'_, D> {
+        let axes = &self.partition.axes()[..D];
+        GridLookup {
+            axes: std::array::from_fn(|i| axes[i].lookup()),
+            domain_lo: std::array::from_fn(|i| self.domain.lo[i]),
+            domain_hi: std::array::from_fn(|i| self.domain.hi[i]),
+            inadmissible_outside: self.params.overflow == Overflow::Inadmissible,
         }
-        let mut range = [(0, 0); D];
-        for i in 0..D {
-            range[i] = axes[i].cells_meeting(lo[i], hi[i])?;
-        }
-        Some(range)
     }
 
     /// The successor cells of a reach box under the overflow semantics.
@@ -542,6 +534,37 @@ impl<'a> Overapproximation<'a> {
                 None => Successors::Inadmissible,
             },
         }
+    }
+}
+
+/// What the build's look-up of successor boxes reads, by value
+/// ([`Overapproximation::grid_lookup`]): made once per group of cells, so that the hot loop
+/// does not reload it through the partition after every store.
+#[derive(Debug, Clone, Copy)]
+pub struct GridLookup<'a, const D: usize> {
+    axes: [AxisLookup<'a>; D],
+    domain_lo: [f64; D],
+    domain_hi: [f64; D],
+    /// The overflow semantics is [`Overflow::Inadmissible`].
+    inadmissible_outside: bool,
+}
+
+impl<const D: usize> GridLookup<'_, D> {
+    /// [`Overapproximation::successors`] of the box `[lo, hi]` of `D` axes on a partition without
+    /// zoom cells, without allocating: the grid index range of each axis, or `None` if the input
+    /// is inadmissible. The axes are a constant so that the build's hot loop unrolls.
+    #[inline(always)]
+    pub fn successor_grid_box(&self, lo: &[f64; D], hi: &[f64; D]) -> Option<[(usize, usize); D]> {
+        let inside = (0..D)
+            .fold(true, |inside, i| inside & (self.domain_lo[i] <= lo[i]) & (hi[i] <= self.domain_hi[i]));
+        if self.inadmissible_outside && !inside {
+            return None;
+        }
+        let mut range = [(0, 0); D];
+        for i in 0..D {
+            range[i] = self.axes[i].cells_meeting(lo[i], hi[i])?;
+        }
+        Some(range)
     }
 }
 

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use crate::abstraction::inputs::InputId;
 use crate::abstraction::invariance::ClassMotions;
-use crate::abstraction::overapprox::{Overapproximation, Successors};
+use crate::abstraction::overapprox::{GridLookup, Overapproximation, Successors};
 use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
 use crate::abstraction::pre_index::{BoxPreIndex, MAX_INDEX_DIM, ShapeTally};
 use crate::abstraction::pre_lists::{self, PairSink, PreLists, Transitions};
@@ -19,7 +19,6 @@ use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
 use crate::model::LANES;
 use crate::space::grid::{Cell, CellId, GridCell, Partition};
-use crate::space::quantize::Axis;
 use crate::zeroed::ZeroedArray;
 
 /// The largest number of (cell, input) pairs an abstraction may have: about 30 bytes of row
@@ -233,10 +232,13 @@ impl ListRow {
 
 impl<'a> BoxRow<'a> {
     /// A row writing the pairs of `firsts` from the first on: their boxes into `extents` and,
-    /// unless `nominal` is empty, their nominal cells into `nominal`.
+    /// unless `nominal` is empty, their nominal cells into `nominal`. `firsts` and `extents` come
+    /// all zeros (fresh from [`ZeroedArray`]): zeros are an inadmissible pair's entries, so the
+    /// row writes nothing there for such a pair.
     fn new(firsts: &'a mut [u32], extents: &'a mut [u8], nominal: &'a mut [u32]) -> Self {
         let keep_nominal = !nominal.is_empty();
         debug_assert!(!keep_nominal || nominal.len() == firsts.len());
+        debug_assert!(firsts.iter().all(|f| *f == 0) && extents.iter().all(|e| *e == 0));
         let (pairs, too_wide, counts_so_far, shapes) =
             (0, false, RelationCounts::default(), ShapeTally::default());
         BoxRow { firsts, extents, nominal, keep_nominal, pairs, too_wide, counts_so_far, shapes }
@@ -247,10 +249,9 @@ impl<'a> BoxRow<'a> {
         self.pairs == self.firsts.len()
     }
 
-    fn push_inadmissible(&mut self, dim: usize) {
+    /// An inadmissible pair: its box entries stay zero.
+    fn push_inadmissible(&mut self) {
         let pair = self.pairs;
-        self.firsts[pair] = 0;
-        self.extents[pair * dim..(pair + 1) * dim].fill(0);
         if self.keep_nominal {
             self.nominal[pair] = NO_CELL;
         }
@@ -263,14 +264,14 @@ impl<'a> BoxRow<'a> {
     fn push_grid_box<const D: usize>(
         &mut self,
         over: &Overapproximation<'_>,
+        (lookup, strides): (&GridLookup<'_, D>, &[usize; D]),
         own: &[usize; D],
         lo: &[f64; D],
         hi: &[f64; D],
     ) {
-        let Some(range) = over.successor_grid_box::<D>(lo, hi) else {
-            return self.push_inadmissible(D);
+        let Some(range) = lookup.successor_grid_box(lo, hi) else {
+            return self.push_inadmissible();
         };
-        let strides = &over.partition().strides()[..D];
         let (mut first, mut successors, mut self_loop) = (0, 1, true);
         let mut extents = [0u8; D];
         for i in 0..D {
@@ -298,15 +299,18 @@ impl<'a> BoxRow<'a> {
 
     /// [`BoxRow::push_grid_box`] for a box of `lo.len()` axes.
     fn push_grid_box_of(&mut self, over: &Overapproximation<'_>, own: &[usize], lo: &[f64], hi: &[f64]) {
-        with_box_dim!(lo.len(), D => self.push_grid_box::<D>(over, as_array(own), as_array(lo), as_array(hi)));
+        with_box_dim!(lo.len(), D => {
+            let grid = (&over.grid_lookup::<D>(), as_array(&over.partition().strides()[..D]));
+            self.push_grid_box::<D>(over, grid, as_array(own), as_array(lo), as_array(hi))
+        });
     }
 }
 
 impl Rows<'_, '_> {
-    fn push_inadmissible(&mut self, dim: usize) {
+    fn push_inadmissible(&mut self) {
         match self {
             Rows::Lists(row) => row.push_inadmissible(),
-            Rows::Boxes(row) => row.push_inadmissible(dim),
+            Rows::Boxes(row) => row.push_inadmissible(),
         }
     }
 }
@@ -422,27 +426,29 @@ fn push_group<const D: usize>(
 ) {
     let (lo, hi) = (lo.as_chunks::<D>().0, hi.as_chunks::<D>().0);
     let axes = over.partition().axes();
+    let (lookup, strides) = (over.grid_lookup::<D>(), *as_array(over.partition().strides()));
+    let n_cells: [usize; D] = std::array::from_fn(|i| axes[i].n_cells());
     let mut own = [0; D];
     for (lane, cell) in cells.iter().enumerate() {
         // A group's cells mostly follow one another: the next grid index without a division.
         if lane > 0 && cell.id.0 == cells[lane - 1].id.0 + 1 {
-            next_grid_index(&mut own, axes);
+            next_grid_index(&mut own, &n_cells);
         } else {
             own = *as_array(&grid_index(over.partition(), cell.id));
         }
         for input in 0..n_inputs {
             let at = input * LANES + lane;
-            row.push_grid_box::<D>(over, &own, &lo[at], &hi[at]);
+            row.push_grid_box::<D>(over, (&lookup, &strides), &own, &lo[at], &hi[at]);
         }
     }
 }
 
 /// Advances a grid index of a row-major grid to the next cell: the last axis first, carrying.
 #[inline(always)]
-fn next_grid_index<const D: usize>(own: &mut [usize; D], axes: &[Axis]) {
+fn next_grid_index<const D: usize>(own: &mut [usize; D], n_cells: &[usize; D]) {
     for i in (0..D).rev() {
         own[i] += 1;
-        if own[i] < axes[i].n_cells() {
+        if own[i] < n_cells[i] {
             return;
         }
         own[i] = 0;
@@ -1098,7 +1104,7 @@ fn build_chunk(
 ) -> Result<usize> {
     crate::interrupt::check("the abstraction")?;
     let partition = over.partition();
-    let (n_cells, n_inputs, dim) = (partition.n_cells(), over.inputs().n_inputs(), partition.dim());
+    let (n_cells, n_inputs) = (partition.n_cells(), over.inputs().n_inputs());
     let cells = chunk * ROW_CELLS..((chunk + 1) * ROW_CELLS).min(n_cells);
     // Cells wait in the scratch until a group of LANES is full or a skipped cell comes.
     let mut group = 0;
@@ -1106,7 +1112,7 @@ fn build_chunk(
         if skip.get(c) == Some(&true) {
             build_group(over, classes, scratch, group, rows)?;
             group = 0;
-            (0..n_inputs).for_each(|_| rows.push_inadmissible(dim));
+            (0..n_inputs).for_each(|_| rows.push_inadmissible());
             continue;
         }
         partition.cell_into(CellId(c as u32), &mut scratch.cells[group]);

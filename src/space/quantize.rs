@@ -465,6 +465,45 @@ impl Axis {
         Some(index)
     }
 
+    /// The index of the cell holding `z` if the cells were equally wide ([`AxisLookup::guess`]).
+    fn guess(&self, z: f64) -> usize {
+        self.lookup().guess(z)
+    }
+
+    /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
+    /// range, or `None` if there is none ([`AxisLookup::cells_meeting`]).
+    #[inline(always)]
+    pub fn cells_meeting(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
+        self.lookup().cells_meeting(lo, hi)
+    }
+
+    /// The axis as a look-up reads it, its numbers by value: the build's hot loop keeps them in
+    /// registers rather than reloading them through the axis after every store.
+    #[inline(always)]
+    pub fn lookup(&self) -> AxisLookup<'_> {
+        AxisLookup {
+            boundaries: &self.boundaries,
+            origin: self.boundaries[0],
+            end: self.boundaries[self.boundaries.len() - 1],
+            cells_per_unit: self.cells_per_unit,
+            n_cells: self.levels.len() as i64,
+        }
+    }
+}
+
+/// An [`Axis`] for its look-ups ([`Axis::lookup`]).
+#[derive(Debug, Clone, Copy)]
+pub struct AxisLookup<'a> {
+    boundaries: &'a [f64],
+    /// `b_0`.
+    origin: f64,
+    /// `b_n`.
+    end: f64,
+    cells_per_unit: f64,
+    n_cells: i64,
+}
+
+impl AxisLookup<'_> {
     /// The index of the cell holding `z` if the cells were equally wide: exact on uniform axes up
     /// to rounding, a first guess on others. At most the number of cells, so that a query far
     /// outside the axis (an obstacle to 1e308, say) cannot overflow the index arithmetic.
@@ -472,8 +511,8 @@ impl Axis {
     /// an unsigned conversion were a third of the build's box look-up.
     #[inline(always)]
     fn guess(&self, z: f64) -> usize {
-        let offset = ((z - self.boundaries[0]) * self.cells_per_unit) as i64;
-        offset.clamp(0, self.levels.len() as i64) as usize
+        let offset = ((z - self.origin) * self.cells_per_unit) as i64;
+        offset.clamp(0, self.n_cells) as usize
     }
 
     /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
@@ -484,9 +523,9 @@ impl Axis {
     /// axis of a box).
     #[inline(always)]
     pub fn cells_meeting(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
-        let b = &self.boundaries;
-        let n = b.len() - 1;
-        if !(lo <= b[n] && hi >= b[0] && lo <= hi) {
+        let b = self.boundaries;
+        let n = self.n_cells as usize;
+        if !(lo <= self.end && hi >= self.origin && lo <= hi) {
             return None;
         }
         let (first, last) = (self.guess(lo).min(n - 1), self.guess(hi).min(n - 1));
@@ -498,7 +537,8 @@ impl Axis {
         Some(self.cells_meeting_searched(lo, hi))
     }
 
-    /// [`Axis::cells_meeting`] of an interval that meets the axis, by searching from the guesses.
+    /// [`AxisLookup::cells_meeting`] of an interval that meets the axis, by searching from the
+    /// guesses.
     #[cold]
     #[inline(never)]
     fn cells_meeting_searched(&self, lo: f64, hi: f64) -> (usize, usize) {
