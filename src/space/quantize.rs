@@ -414,13 +414,24 @@ pub struct Axis {
     /// Cells per unit length were the cells equally wide, `n / (b_n - b_0)`: the slope of
     /// [`Axis::guess`], kept so that a guess costs a multiplication rather than a division.
     cells_per_unit: f64,
+    /// How far, in cells, a boundary's position lies from its index at most:
+    /// `max_j |position(b_j) - j|` ([`AxisLookup::position`]). 0 or a few ulps on a uniform
+    /// axis; 0.5 or more on a logarithmic one, where [`AxisLookup::interior_cell`] never answers.
+    position_slack: f64,
 }
 
 impl Axis {
     fn new(boundaries: Vec<f64>, levels: Vec<f64>, tie: Tie) -> Axis {
         let width = boundaries[boundaries.len() - 1] - boundaries[0];
         let cells_per_unit = levels.len() as f64 / width;
-        Axis { boundaries, levels, tie, cells_per_unit }
+        let mut axis = Axis { boundaries, levels, tie, cells_per_unit, position_slack: 0.0 };
+        // Below 0.5 every difference is exact (Sterbenz: position(b_j) lies in [j/2, 2j]); at
+        // 0.5 or above the rounding keeps it at least 0.5.
+        let lookup = axis.lookup();
+        axis.position_slack = (axis.boundaries.iter().enumerate())
+            .map(|(j, b)| (lookup.position(*b) - j as f64).abs())
+            .fold(0.0, f64::max);
+        axis
     }
 
     /// Number of cells.
@@ -487,8 +498,16 @@ impl Axis {
             end: self.boundaries[self.boundaries.len() - 1],
             cells_per_unit: self.cells_per_unit,
             n_cells: self.levels.len() as i64,
+            position_slack: self.position_slack,
         }
     }
+}
+
+/// The boundaries `[b_j, b_{j+1}]` of cell `j`.
+#[inline(always)]
+fn cell_bounds(boundaries: &[f64], j: usize) -> [f64; 2] {
+    let pair: &[f64; 2] = boundaries[j..j + 2].try_into().expect("two boundaries");
+    *pair
 }
 
 /// An [`Axis`] for its look-ups ([`Axis::lookup`]).
@@ -501,6 +520,7 @@ pub struct AxisLookup<'a> {
     end: f64,
     cells_per_unit: f64,
     n_cells: i64,
+    position_slack: f64,
 }
 
 impl AxisLookup<'_> {
@@ -511,26 +531,59 @@ impl AxisLookup<'_> {
     /// an unsigned conversion were a third of the build's box look-up.
     #[inline(always)]
     fn guess(&self, z: f64) -> usize {
-        let offset = ((z - self.origin) * self.cells_per_unit) as i64;
+        let offset = self.position(z) as i64;
         offset.clamp(0, self.n_cells) as usize
+    }
+
+    /// `(z - b_0) * n / (b_n - b_0)`, rounded as written: the position of `z` in cells were they
+    /// equally wide. Non-decreasing in `z` (each rounding is).
+    #[inline(always)]
+    fn position(&self, z: f64) -> f64 {
+        (z - self.origin) * self.cells_per_unit
+    }
+
+    /// The cell `j` whose open interval `(b_j, b_{j+1})` holds `z`, without reading a boundary,
+    /// when `z`'s position `t` (in `[0, n)`) lies more than the slack `s` from both `j = floor(t)`
+    /// and `j + 1`: then `position(b_j) <= j + s < t < j + 1 - s <= position(b_{j+1})`, and as
+    /// the position does not decrease, `b_j < z < b_{j+1}`. Below `2^52` cells `t - j` and
+    /// `1 - (t - j)` are exact, so the test is the inequality itself; with `s >= 0.5` it never
+    /// holds. `None` also for NaN and for `z` outside the axis.
+    #[inline(always)]
+    fn interior_cell(&self, z: f64) -> Option<usize> {
+        let t = self.position(z);
+        let j = t as i64;
+        let frac = t - j as f64;
+        let slack = self.position_slack;
+        let inside = (t >= 0.0) & (j < self.n_cells) & (frac > slack) & (1.0 - frac > slack);
+        inside.then_some(j as usize)
     }
 
     /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
     /// range, or `None` if there is none. The first cell is the lowest `j` with `b_{j+1} >= lo`,
-    /// the last the highest with `b_j <= hi`. On a uniform axis the guess of equally wide cells
-    /// is each of them unless an end lies on a boundary, so the two guesses are checked (without
-    /// a branch between them) and only a failed check searches (the build's hot path, twice per
-    /// axis of a box).
+    /// the last the highest with `b_j <= hi`. The build's hot path, once per axis of a box:
+    /// - on a uniform axis both ends mostly lie inside a cell, which their positions settle
+    ///   (`interior_cell`, whose comment gives the argument);
+    /// - otherwise the guess of equally wide cells is each of them unless an end lies on a
+    ///   boundary (or the axis is not uniform), so the two guesses are checked against their
+    ///   boundaries (without a branch between them) and only a failed check searches.
     #[inline(always)]
     pub fn cells_meeting(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
         let b = self.boundaries;
         let n = self.n_cells as usize;
+        if self.position_slack < 0.5
+            && let (Some(first), Some(last)) = (self.interior_cell(lo), self.interior_cell(hi))
+            && lo <= hi
+        {
+            return Some((first, last));
+        }
         if !(lo <= self.end && hi >= self.origin && lo <= hi) {
             return None;
         }
         let (first, last) = (self.guess(lo).min(n - 1), self.guess(hi).min(n - 1));
-        let first_holds = (b[first + 1] >= lo) & ((first == 0) | (b[first] < lo));
-        let last_holds = (b[last] <= hi) & ((last + 1 == n) | (b[last + 1] > hi));
+        // Each cell's two boundaries by one bounds check.
+        let ([f0, f1], [l0, l1]) = (cell_bounds(b, first), cell_bounds(b, last));
+        let first_holds = (f1 >= lo) & ((first == 0) | (f0 < lo));
+        let last_holds = (l0 <= hi) & ((last + 1 == n) | (l1 > hi));
         if first_holds & last_holds {
             return Some((first, last));
         }
@@ -708,6 +761,27 @@ mod tests {
     }
 
     #[test]
+    fn positions_settle_uniform_cells_and_never_logarithmic_ones() {
+        // SCOTS's DC-DC axis (800 cells) and the vehicle's (eta 0.2 on [0, 10]).
+        for (eta, lo, hi) in [(0.0005, 1.15, 1.55), (0.2, 0.0, 10.0)] {
+            let axis = Quantizer::uniform(eta).expect("valid").axis(lo, hi, CellSet::Scots).expect("axis");
+            assert!(axis.position_slack < 1e-9, "slack {}", axis.position_slack);
+            let b = axis.boundaries();
+            let middle = 0.5 * (b[7] + b[8]);
+            assert_eq!(axis.lookup().interior_cell(middle), Some(7));
+            // On a boundary the boundaries decide: the closed cells on both sides meet it.
+            assert_eq!(axis.lookup().interior_cell(b[8]), None);
+            assert_eq!(axis.cells_meeting(b[8], b[8]), Some((7, 8)));
+            assert_eq!(axis.lookup().interior_cell(f64::NAN), None);
+            assert_eq!(axis.lookup().interior_cell(b[b.len() - 1] + eta), None);
+        }
+        let log = Quantizer::Logarithmic(paper_log()).axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
+        assert!(log.position_slack >= 0.5, "slack {}", log.position_slack);
+        let b = log.boundaries();
+        assert!((0..b.len() - 1).all(|j| log.lookup().interior_cell(0.5 * (b[j] + b[j + 1])).is_none()));
+    }
+
+    #[test]
     fn queries_far_outside_the_axis_do_not_overflow() {
         // Found by tests/hostile_worlds.rs: an obstacle reaching to 1e308 on the vehicle world.
         let axis = Quantizer::uniform(0.2).expect("valid").axis(0.0, 10.0, CellSet::Scots).expect("axis");
@@ -749,6 +823,11 @@ mod properties {
 
     fn any_cell_set() -> impl Strategy<Value = CellSet> {
         prop_oneof![Just(CellSet::LevelsInX), Just(CellSet::CoverX), Just(CellSet::Scots)]
+    }
+
+    /// `z` moved by `ulps` representable numbers (down if negative).
+    fn nudged(z: f64, ulps: i32) -> f64 {
+        (0..ulps.unsigned_abs()).fold(z, |z, _| if ulps > 0 { z.next_up() } else { z.next_down() })
     }
 
     proptest! {
@@ -795,19 +874,43 @@ mod properties {
             set in any_cell_set(),
             (t, w) in (-0.2f64..1.2, 0.0f64..0.6),
             on_boundary in any::<bool>(),
+            (ulps_lo, ulps_hi) in (-3i32..=3, -3i32..=3),
         ) {
             if let Ok(axis) = q.axis(-1.0, 2.0, set) {
                 let b = axis.boundaries();
                 let (a, width) = (b[0], b[b.len() - 1] - b[0]);
                 let (mut lo, mut hi) = (a + t * width, a + (t + w) * width);
                 if on_boundary {
-                    // Endpoints exactly on boundaries: the closed intervals meet there.
-                    lo = b[((t.clamp(0.0, 1.0)) * (b.len() - 1) as f64) as usize];
-                    hi = b[((t + w).clamp(0.0, 1.0) * (b.len() - 1) as f64) as usize].max(lo);
+                    // Endpoints on boundaries or a few ulps off, where the shortcut of
+                    // positions must give way to the boundaries.
+                    lo = nudged(b[((t.clamp(0.0, 1.0)) * (b.len() - 1) as f64) as usize], ulps_lo);
+                    hi = nudged(b[((t + w).clamp(0.0, 1.0) * (b.len() - 1) as f64) as usize], ulps_hi).max(lo);
                 }
                 let meets: Vec<usize> = (0..axis.n_cells()).filter(|j| b[*j] <= hi && lo <= b[j + 1]).collect();
                 let expected = meets.first().map(|f| (*f, meets[meets.len() - 1]));
                 prop_assert_eq!(axis.cells_meeting(lo, hi), expected, "[{}, {}]", lo, hi);
+            }
+        }
+
+        /// A cell that positions alone settle holds the value strictly inside, on every kind of
+        /// axis, for values on and next to the boundaries as well as between them.
+        #[test]
+        fn interior_cell_holds_the_value_strictly(
+            q in any_quantizer(),
+            set in any_cell_set(),
+            t in -0.1f64..1.1,
+            (on_boundary, ulps) in (any::<bool>(), -4i32..=4),
+        ) {
+            if let Ok(axis) = q.axis(-1.0, 2.0, set) {
+                let b = axis.boundaries();
+                let z = if on_boundary {
+                    nudged(b[(t.clamp(0.0, 1.0) * (b.len() - 1) as f64) as usize], ulps)
+                } else {
+                    b[0] + t * (b[b.len() - 1] - b[0])
+                };
+                if let Some(j) = axis.lookup().interior_cell(z) {
+                    prop_assert!(b[j] < z && z < b[j + 1], "{} in cell {} = [{}, {}]", z, j, b[j], b[j + 1]);
+                }
             }
         }
 
