@@ -344,7 +344,8 @@ fn buckets<const D: usize>(
     let (mut classes, max_extents, class_of) = classes_of(&shapes, n_cells, min_class_pairs);
     let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
     let spans = pair_spans(firsts, extents, range_len, n_cells.div_ceil(range_len));
-    let scan = PairScan { firsts, extents, shapes: &shapes, class_of, range_len, spans };
+    let first_class = classes.first().map_or([u8::MAX; D], |c| std::array::from_fn(|i| c.extents[i]));
+    let scan = PairScan { firsts, extents, shapes: &shapes, class_of, first_class, range_len, spans };
     let mixed = size_buckets(&mut classes, &scan);
     classes.par_iter_mut().for_each(|class| class.pairs = ZeroedArray::new(sizes_to_starts(&mut class.ptr)));
     fill_buckets(&mut classes, &scan);
@@ -390,6 +391,10 @@ struct PairScan<'a, const D: usize> {
     /// Each shape's class or [`MIXED`], by the mixed-radix number of its extents: one look-up a
     /// pair.
     class_of: Vec<u8>,
+    /// The extents of class 0 (the first shape met of those with a class; DC-DC's only one),
+    /// compared before the look-up in `class_of`; wider than any indexed box if there are no
+    /// classes.
+    first_class: [u8; D],
     /// Buckets per range.
     range_len: usize,
     /// Per range, the pairs that may have their bucket in it ([`pair_spans`]).
@@ -405,7 +410,12 @@ impl<const D: usize> PairScan<'_, D> {
         let scanned = self.firsts[pairs.clone()].iter().zip(&self.extents[pairs.clone()]);
         for (pair, (first, e)) in (pairs.start..).zip(scanned) {
             let offset = (*first as usize).wrapping_sub(lo);
-            if e[0] != 0 && offset < self.range_len {
+            if offset >= self.range_len {
+                continue;
+            }
+            if *e == self.first_class {
+                f(pair as u32, offset, e, 0);
+            } else if e[0] != 0 {
                 f(pair as u32, offset, e, self.class_of[self.shapes.radix(e)]);
             }
         }
