@@ -522,6 +522,7 @@ impl<'a> Overapproximation<'a> {
             domain_lo: std::array::from_fn(|i| self.domain.lo[i]),
             domain_hi: std::array::from_fn(|i| self.domain.hi[i]),
             inadmissible_outside: self.params.overflow == Overflow::Inadmissible,
+            settles_cells: axes.iter().all(|a| a.lookup().settles_cells()),
         }
     }
 
@@ -547,6 +548,8 @@ pub struct GridLookup<'a, const D: usize> {
     domain_hi: [f64; D],
     /// The overflow semantics is [`Overflow::Inadmissible`].
     inadmissible_outside: bool,
+    /// Every axis's positions may settle cells ([`AxisLookup::settles_cells`]).
+    settles_cells: bool,
 }
 
 impl<const D: usize> GridLookup<'_, D> {
@@ -561,6 +564,19 @@ impl<const D: usize> GridLookup<'_, D> {
             return None;
         }
         let mut range = [(0, 0); D];
+        // Both ends on every axis settled by their positions, tested together: one branch a box.
+        if self.settles_cells {
+            let mut settled = true;
+            for i in 0..D {
+                let (first, first_settled) = self.axes[i].settled_cell(lo[i]);
+                let (last, last_settled) = self.axes[i].settled_cell(hi[i]);
+                settled &= first_settled & last_settled & (lo[i] <= hi[i]);
+                range[i] = (first, last);
+            }
+            if settled {
+                return Some(range);
+            }
+        }
         for i in 0..D {
             range[i] = self.axes[i].cells_meeting(lo[i], hi[i])?;
         }

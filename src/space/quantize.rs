@@ -416,7 +416,7 @@ pub struct Axis {
     cells_per_unit: f64,
     /// How far, in cells, a boundary's position lies from its index at most:
     /// `max_j |position(b_j) - j|` ([`AxisLookup::position`]). 0 or a few ulps on a uniform
-    /// axis; 0.5 or more on a logarithmic one, where [`AxisLookup::interior_cell`] never answers.
+    /// axis; 0.5 or more on a logarithmic one, where [`AxisLookup::settled_cell`] never settles.
     position_slack: f64,
 }
 
@@ -542,27 +542,34 @@ impl AxisLookup<'_> {
         (z - self.origin) * self.cells_per_unit
     }
 
-    /// The cell `j` whose open interval `(b_j, b_{j+1})` holds `z`, without reading a boundary,
-    /// when `z`'s position `t` (in `[0, n)`) lies more than the slack `s` from both `j = floor(t)`
-    /// and `j + 1`: then `position(b_j) <= j + s < t < j + 1 - s <= position(b_{j+1})`, and as
-    /// the position does not decrease, `b_j < z < b_{j+1}`. Below `2^52` cells `t - j` and
-    /// `1 - (t - j)` are exact, so the test is the inequality itself; with `s >= 0.5` it never
-    /// holds. `None` also for NaN and for `z` outside the axis.
+    /// The cell `j` whose open interval `(b_j, b_{j+1})` holds `z`, found without reading a
+    /// boundary, and whether it is settled: `z`'s position `t` lies in `[0, n)` and more than the
+    /// slack `s` from both `j = floor(t)` and `j + 1`. Then `position(b_j) <= j + s < t
+    /// < j + 1 - s <= position(b_{j+1})`, and as the position does not decrease, `b_j < z <
+    /// b_{j+1}`. Below `2^52` cells `t - j` and `1 - (t - j)` are exact, so the test is the
+    /// inequality itself; with `s >= 0.5` it never holds. Not settled for NaN or `z` outside the
+    /// axis. No branch: the build tests every end of a box at once.
     #[inline(always)]
-    fn interior_cell(&self, z: f64) -> Option<usize> {
+    pub fn settled_cell(&self, z: f64) -> (usize, bool) {
         let t = self.position(z);
         let j = t as i64;
         let frac = t - j as f64;
         let slack = self.position_slack;
-        let inside = (t >= 0.0) & (j < self.n_cells) & (frac > slack) & (1.0 - frac > slack);
-        inside.then_some(j as usize)
+        let settled = (t >= 0.0) & (j < self.n_cells) & (frac > slack) & (1.0 - frac > slack);
+        (j as usize, settled)
+    }
+
+    /// Whether positions may settle cells on this axis ([`AxisLookup::settled_cell`]): the slack
+    /// is below half a cell, as on uniform axes.
+    pub fn settles_cells(&self) -> bool {
+        self.position_slack < 0.5
     }
 
     /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
     /// range, or `None` if there is none. The first cell is the lowest `j` with `b_{j+1} >= lo`,
     /// the last the highest with `b_j <= hi`. The build's hot path, once per axis of a box:
     /// - on a uniform axis both ends mostly lie inside a cell, which their positions settle
-    ///   (`interior_cell`, whose comment gives the argument);
+    ///   ([`AxisLookup::settled_cell`]);
     /// - otherwise the guess of equally wide cells is each of them unless an end lies on a
     ///   boundary (or the axis is not uniform), so the two guesses are checked against their
     ///   boundaries (without a branch between them) and only a failed check searches.
@@ -570,8 +577,8 @@ impl AxisLookup<'_> {
     pub fn cells_meeting(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
         let b = self.boundaries;
         let n = self.n_cells as usize;
-        if self.position_slack < 0.5
-            && let (Some(first), Some(last)) = (self.interior_cell(lo), self.interior_cell(hi))
+        if self.settles_cells()
+            && let ((first, true), (last, true)) = (self.settled_cell(lo), self.settled_cell(hi))
             && lo <= hi
         {
             return Some((first, last));
@@ -768,17 +775,17 @@ mod tests {
             assert!(axis.position_slack < 1e-9, "slack {}", axis.position_slack);
             let b = axis.boundaries();
             let middle = 0.5 * (b[7] + b[8]);
-            assert_eq!(axis.lookup().interior_cell(middle), Some(7));
+            assert_eq!(axis.lookup().settled_cell(middle), (7, true));
             // On a boundary the boundaries decide: the closed cells on both sides meet it.
-            assert_eq!(axis.lookup().interior_cell(b[8]), None);
+            assert!(!axis.lookup().settled_cell(b[8]).1);
             assert_eq!(axis.cells_meeting(b[8], b[8]), Some((7, 8)));
-            assert_eq!(axis.lookup().interior_cell(f64::NAN), None);
-            assert_eq!(axis.lookup().interior_cell(b[b.len() - 1] + eta), None);
+            assert!(!axis.lookup().settled_cell(f64::NAN).1);
+            assert!(!axis.lookup().settled_cell(b[b.len() - 1] + eta).1);
         }
         let log = Quantizer::Logarithmic(paper_log()).axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
         assert!(log.position_slack >= 0.5, "slack {}", log.position_slack);
         let b = log.boundaries();
-        assert!((0..b.len() - 1).all(|j| log.lookup().interior_cell(0.5 * (b[j] + b[j + 1])).is_none()));
+        assert!((0..b.len() - 1).all(|j| !log.lookup().settled_cell(0.5 * (b[j] + b[j + 1])).1));
     }
 
     #[test]
@@ -895,7 +902,7 @@ mod properties {
         /// A cell that positions alone settle holds the value strictly inside, on every kind of
         /// axis, for values on and next to the boundaries as well as between them.
         #[test]
-        fn interior_cell_holds_the_value_strictly(
+        fn a_settled_cell_holds_the_value_strictly(
             q in any_quantizer(),
             set in any_cell_set(),
             t in -0.1f64..1.1,
@@ -908,7 +915,7 @@ mod properties {
                 } else {
                     b[0] + t * (b[b.len() - 1] - b[0])
                 };
-                if let Some(j) = axis.lookup().interior_cell(z) {
+                if let (j, true) = axis.lookup().settled_cell(z) {
                     prop_assert!(b[j] < z && z < b[j + 1], "{} in cell {} = [{}, {}]", z, j, b[j], b[j + 1]);
                 }
             }
