@@ -516,13 +516,13 @@ impl<'a> Overapproximation<'a> {
     /// ([`GridLookup::successor_grid_box`]).
     #[inline(always)]
     pub fn grid_lookup<const D: usize>(&self) -> GridLookup<'_, D> {
-        let axes = &self.partition.axes()[..D];
+        let axes: [AxisLookup<'_>; D] = std::array::from_fn(|i| self.partition.axes()[i].lookup());
         GridLookup {
-            axes: std::array::from_fn(|i| axes[i].lookup()),
+            axes,
             domain_lo: std::array::from_fn(|i| self.domain.lo[i]),
             domain_hi: std::array::from_fn(|i| self.domain.hi[i]),
             inadmissible_outside: self.params.overflow == Overflow::Inadmissible,
-            settles_cells: axes.iter().all(|a| a.lookup().settles_cells()),
+            settles_cells: axes.iter().all(AxisLookup::settles_cells),
         }
     }
 
@@ -578,7 +578,7 @@ impl<const D: usize> GridLookup<'_, D> {
             }
         }
         for i in 0..D {
-            range[i] = self.axes[i].cells_meeting(lo[i], hi[i])?;
+            range[i] = self.axes[i].cells_meeting_by_boundaries(lo[i], hi[i])?;
         }
         Some(range)
     }

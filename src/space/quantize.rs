@@ -575,14 +575,21 @@ impl AxisLookup<'_> {
     ///   boundaries (without a branch between them) and only a failed check searches.
     #[inline(always)]
     pub fn cells_meeting(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
-        let b = self.boundaries;
-        let n = self.n_cells as usize;
         if self.settles_cells()
             && let ((first, true), (last, true)) = (self.settled_cell(lo), self.settled_cell(hi))
             && lo <= hi
         {
             return Some((first, last));
         }
+        self.cells_meeting_by_boundaries(lo, hi)
+    }
+
+    /// [`AxisLookup::cells_meeting`] from the boundaries alone, for ends that positions do not
+    /// settle.
+    #[inline(always)]
+    pub fn cells_meeting_by_boundaries(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
+        let b = self.boundaries;
+        let n = self.n_cells as usize;
         if !(lo <= self.end && hi >= self.origin && lo <= hi) {
             return None;
         }
