@@ -417,20 +417,68 @@ pub struct Axis {
     /// How far, in cells, a boundary's position lies from its index at most:
     /// `max_j |position(b_j) - j|` ([`AxisLookup::position`]). 0 or a few ulps on a uniform
     /// axis; 0.5 or more on a logarithmic one, where [`AxisLookup::settled_cell`] never settles.
+    /// Kept for tests: the look-up reads `settle`, made from it.
     position_slack: f64,
+    /// The constants of [`AxisLookup::settled_cell`], from the slack.
+    settle: SettleTest,
+}
+
+/// Fractional bits of the fixed-point positions of [`AxisLookup::settled_cell`]: a position is
+/// read to 2^-20 of a cell.
+const SETTLE_BITS: u32 = 20;
+
+/// `1.5 * 2^52`: this plus a float `x` of `[-2^51, 2^51)` is this plus `x` rounded to the nearest
+/// integer `r` (the floats of `[2^52, 2^53)` are its integers), whose bits are this number's plus
+/// `r`.
+const ROUND_TO_INTEGER: f64 = 6_755_399_441_055_744.0;
+
+/// The constants of [`AxisLookup::settled_cell`] on one axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SettleTest {
+    /// Cells per unit length times `2^SETTLE_BITS` (exact: a power of two).
+    fixed_per_unit: f64,
+    /// `n * 2^SETTLE_BITS`: a rounded fixed-point position below it is in cell `< n`; 0 where
+    /// the test cannot pass.
+    fixed_end: u64,
+    /// `A = floor(s * 2^SETTLE_BITS) + 2` for the slack `s`: the fraction must be at least this
+    /// and at most `2^SETTLE_BITS - 1 - A`.
+    margin: u64,
+    /// `2^SETTLE_BITS - 1 - 2A`: the width of that range, for one unsigned comparison.
+    window: u64,
+    /// The test may pass: `2A + 1 < 2^SETTLE_BITS` and `n <= 2^31` (so that `n * 2^SETTLE_BITS
+    /// <= 2^51`).
+    settles: bool,
+}
+
+impl SettleTest {
+    fn new(cells_per_unit: f64, n_cells: usize, position_slack: f64) -> SettleTest {
+        let one = 1u64 << SETTLE_BITS;
+        let scaled_slack = position_slack * one as f64;
+        let settles = scaled_slack.is_finite() && scaled_slack < (one / 2 - 3) as f64 && n_cells <= 1 << 31;
+        let margin = if settles { scaled_slack.floor() as u64 + 2 } else { one };
+        SettleTest {
+            fixed_per_unit: cells_per_unit * one as f64,
+            fixed_end: if settles { (n_cells as u64) << SETTLE_BITS } else { 0 },
+            margin,
+            window: (one - 1).saturating_sub(2 * margin),
+            settles,
+        }
+    }
 }
 
 impl Axis {
     fn new(boundaries: Vec<f64>, levels: Vec<f64>, tie: Tie) -> Axis {
         let width = boundaries[boundaries.len() - 1] - boundaries[0];
         let cells_per_unit = levels.len() as f64 / width;
-        let mut axis = Axis { boundaries, levels, tie, cells_per_unit, position_slack: 0.0 };
+        let settle = SettleTest::new(cells_per_unit, levels.len(), f64::INFINITY);
+        let mut axis = Axis { boundaries, levels, tie, cells_per_unit, position_slack: 0.0, settle };
         // Below 0.5 every difference is exact (Sterbenz: position(b_j) lies in [j/2, 2j]); at
         // 0.5 or above the rounding keeps it at least 0.5.
         let lookup = axis.lookup();
         axis.position_slack = (axis.boundaries.iter().enumerate())
             .map(|(j, b)| (lookup.position(*b) - j as f64).abs())
             .fold(0.0, f64::max);
+        axis.settle = SettleTest::new(cells_per_unit, axis.levels.len(), axis.position_slack);
         axis
     }
 
@@ -498,7 +546,7 @@ impl Axis {
             end: self.boundaries[self.boundaries.len() - 1],
             cells_per_unit: self.cells_per_unit,
             n_cells: self.levels.len() as i64,
-            position_slack: self.position_slack,
+            settle: self.settle,
         }
     }
 }
@@ -520,7 +568,7 @@ pub struct AxisLookup<'a> {
     end: f64,
     cells_per_unit: f64,
     n_cells: i64,
-    position_slack: f64,
+    settle: SettleTest,
 }
 
 impl AxisLookup<'_> {
@@ -543,26 +591,37 @@ impl AxisLookup<'_> {
     }
 
     /// The cell `j` whose open interval `(b_j, b_{j+1})` holds `z`, found without reading a
-    /// boundary, and whether it is settled: `z`'s position `t` lies in `[0, n)` and more than the
-    /// slack `s` from both `j = floor(t)` and `j + 1`. Then `position(b_j) <= j + s < t
-    /// < j + 1 - s <= position(b_{j+1})`, and as the position does not decrease, `b_j < z <
-    /// b_{j+1}`. Below `2^52` cells `t - j` and `1 - (t - j)` are exact, so the test is the
-    /// inequality itself; with `s >= 0.5` it never holds. Not settled for NaN or `z` outside the
-    /// axis. No branch: the build tests every end of a box at once.
+    /// boundary, and whether it is settled: `z`'s position `t` (`(z - b_0) * n / (b_n - b_0)`) lies
+    /// in `(j + s, j + 1 - s)` for the slack `s`, with `0 <= j < n`. Then `position(b_j) <= j + s
+    /// < t < j + 1 - s <= position(b_{j+1})`, and as the position does not decrease, `b_j < z <
+    /// b_{j+1}`. The test reads `t` in fixed point, without a conversion or a branch (the build
+    /// tests every end of a box at once):
+    /// - `F = (z - b_0) * (n / (b_n - b_0) * 2^k)` is `t * 2^k` exactly (`k = 20` fractional
+    ///   bits: scaling by a power of two commutes with rounding);
+    /// - `r`, the bits of `F + 1.5 * 2^52` less those of `1.5 * 2^52` (wrapping, unsigned), is
+    ///   `F` rounded to an integer (`|r - F| <= 1/2`) for `0 <= F < 2^51`; for every other `F`,
+    ///   NaN and the infinities included, it is at least `2^51 >= n * 2^k`;
+    /// - `r < n * 2^k` gives `j = r >> k < n`, and the fraction `q = r mod 2^k` within
+    ///   `A <= q <= 2^k - 1 - A`, for `A = floor(s * 2^k) + 2`, gives `(j + s) 2^k < F <
+    ///   (j + 1 - s) 2^k` (as `A - 1/2 > s 2^k`), which is the settled condition.
+    ///
+    /// Ends within `A / 2^k` of a cell's position (some 2^-19 of a cell on a uniform axis) are
+    /// not settled; where the slack is near half a cell or more, none is.
     #[inline(always)]
     pub fn settled_cell(&self, z: f64) -> (usize, bool) {
-        let t = self.position(z);
-        let j = t as i64;
-        let frac = t - j as f64;
-        let slack = self.position_slack;
-        let settled = (t >= 0.0) & (j < self.n_cells) & (frac > slack) & (1.0 - frac > slack);
-        (j as usize, settled)
+        let SettleTest { fixed_per_unit, fixed_end, margin, window, settles: _ } = self.settle;
+        let rounded = (z - self.origin) * fixed_per_unit + ROUND_TO_INTEGER;
+        let r = rounded.to_bits().wrapping_sub(ROUND_TO_INTEGER.to_bits());
+        let fraction = r & ((1 << SETTLE_BITS) - 1);
+        let settled = (r < fixed_end) & (fraction.wrapping_sub(margin) <= window);
+        ((r >> SETTLE_BITS) as usize, settled)
     }
 
     /// Whether positions may settle cells on this axis ([`AxisLookup::settled_cell`]): the slack
-    /// is below half a cell, as on uniform axes.
+    /// is below half a cell (less `3 / 2^20`), as on uniform axes, and the axis has at most
+    /// `2^31` cells.
     pub fn settles_cells(&self) -> bool {
-        self.position_slack < 0.5
+        self.settle.settles
     }
 
     /// The cells whose closed interval meets the closed interval `[lo, hi]`, as an inclusive index
@@ -786,8 +845,19 @@ mod tests {
             // On a boundary the boundaries decide: the closed cells on both sides meet it.
             assert!(!axis.lookup().settled_cell(b[8]).1);
             assert_eq!(axis.cells_meeting(b[8], b[8]), Some((7, 8)));
-            assert!(!axis.lookup().settled_cell(f64::NAN).1);
-            assert!(!axis.lookup().settled_cell(b[b.len() - 1] + eta).1);
+            // Far off, infinite or NaN: never settled (the fixed-point position wraps or
+            // saturates above the axis's end).
+            let outside =
+                [b[0] - 1e-9, b[b.len() - 1] + eta, -1e308, 1e308, f64::INFINITY, f64::NEG_INFINITY];
+            for z in outside.into_iter().chain([f64::NAN, -f64::NAN]) {
+                assert!(!axis.lookup().settled_cell(z).1, "{z}");
+            }
+            // Ends within 2^-19 of a cell of a boundary go to the boundaries; a little farther in,
+            // positions settle them.
+            let width = b[9] - b[8];
+            assert!(!axis.lookup().settled_cell(b[8] + 1e-7 * width).1);
+            assert_eq!(axis.lookup().settled_cell(b[8] + 1e-5 * width), (8, true));
+            assert_eq!(axis.lookup().settled_cell(b[9] - 1e-5 * width), (8, true));
         }
         let log = Quantizer::Logarithmic(paper_log()).axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
         assert!(log.position_slack >= 0.5, "slack {}", log.position_slack);
@@ -926,6 +996,25 @@ mod properties {
                     prop_assert!(b[j] < z && z < b[j + 1], "{} in cell {} = [{}, {}]", z, j, b[j], b[j + 1]);
                 }
             }
+        }
+
+        /// On an axis of equal cells (a uniform quantizer's, unclipped: `CoverX` clips the end
+        /// cells), positions settle every value more than a thousandth of a cell from the
+        /// boundaries, in its own cell: the build's fast path is taken.
+        #[test]
+        fn positions_settle_values_inside_uniform_cells(
+            eta in 0.001f64..2.0,
+            lo in -50.0f64..50.0,
+            n in 1usize..5000,
+            (t, f) in (0.0f64..1.0, 0.001f64..0.999),
+            set in prop_oneof![Just(CellSet::LevelsInX), Just(CellSet::Scots)],
+        ) {
+            let axis = Quantizer::Uniform { eta }.axis(lo, lo + n as f64 * eta, set).expect("axis");
+            let b = axis.boundaries();
+            let j = ((t * axis.n_cells() as f64) as usize).min(axis.n_cells() - 1);
+            let z = b[j] + f * (b[j + 1] - b[j]);
+            prop_assert!(axis.lookup().settles_cells());
+            prop_assert_eq!(axis.lookup().settled_cell(z), (j, true), "{} in [{}, {}]", z, b[j], b[j + 1]);
         }
 
         /// Lookup is consistent with the closed cell bounds and with the quantizer's own formula.
