@@ -37,6 +37,10 @@ pub struct Overapproximation<'a> {
     /// Per input, `e^{L(u) h}` over one step of the validated enclosure (empty with RK4).
     validated_steps: Vec<DMatrix<f64>>,
     domain: BoxN,
+    /// Each axis as the build's box look-up reads it, made once ([`GridLookup`]).
+    axis_lookups: Vec<AxisLookup<'a>>,
+    /// Every axis's positions may settle cells ([`AxisLookup::settles_cells`]).
+    settles_cells: bool,
 }
 
 /// The partition, the system and the inputs must agree on the dimensions.
@@ -237,6 +241,8 @@ impl<'a> Overapproximation<'a> {
             metzler,
             validated_steps,
             domain: partition.domain(),
+            axis_lookups: partition.axes().iter().map(|axis| axis.lookup()).collect(),
+            settles_cells: partition.axes().iter().all(|axis| axis.lookup().settles_cells()),
         })
     }
 
@@ -513,16 +519,15 @@ impl<'a> Overapproximation<'a> {
     }
 
     /// The look-up of successor boxes of `D` axes on a partition without zoom cells
-    /// ([`GridLookup::successor_grid_box`]).
+    /// ([`GridLookup::successor_grid_box`]), `D` at most the partition's dimension.
     #[inline(always)]
     pub fn grid_lookup<const D: usize>(&self) -> GridLookup<'_, D> {
-        let axes: [AxisLookup<'_>; D] = std::array::from_fn(|i| self.partition.axes()[i].lookup());
         GridLookup {
-            axes,
-            domain_lo: std::array::from_fn(|i| self.domain.lo[i]),
-            domain_hi: std::array::from_fn(|i| self.domain.hi[i]),
+            axes: self.axis_lookups[..D].try_into().expect("D axes"),
+            domain_lo: self.domain.lo[..D].try_into().expect("D axes"),
+            domain_hi: self.domain.hi[..D].try_into().expect("D axes"),
             inadmissible_outside: self.params.overflow == Overflow::Inadmissible,
-            settles_cells: axes.iter().all(AxisLookup::settles_cells),
+            settles_cells: self.settles_cells,
         }
     }
 
@@ -538,14 +543,15 @@ impl<'a> Overapproximation<'a> {
     }
 }
 
-/// What the build's look-up of successor boxes reads, by value
-/// ([`Overapproximation::grid_lookup`]): made once per group of cells, so that the hot loop
-/// does not reload it through the partition after every store.
+/// What the build's look-up of successor boxes reads ([`Overapproximation::grid_lookup`]): the
+/// axes' look-ups, made once with the over-approximation, and the domain, by reference. The build
+/// takes one per group of cells; a copy of the axes' numbers per group cost some 100
+/// instructions a group (1 % of DC-DC's build).
 #[derive(Debug, Clone, Copy)]
 pub struct GridLookup<'a, const D: usize> {
-    axes: [AxisLookup<'a>; D],
-    domain_lo: [f64; D],
-    domain_hi: [f64; D],
+    axes: &'a [AxisLookup<'a>; D],
+    domain_lo: &'a [f64; D],
+    domain_hi: &'a [f64; D],
     /// The overflow semantics is [`Overflow::Inadmissible`].
     inadmissible_outside: bool,
     /// Every axis's positions may settle cells ([`AxisLookup::settles_cells`]).
