@@ -524,8 +524,6 @@ impl<'a> Overapproximation<'a> {
     pub fn grid_lookup<const D: usize>(&self) -> GridLookup<'_, D> {
         GridLookup {
             axes: self.axis_lookups[..D].try_into().expect("D axes"),
-            domain_lo: self.domain.lo[..D].try_into().expect("D axes"),
-            domain_hi: self.domain.hi[..D].try_into().expect("D axes"),
             inadmissible_outside: self.params.overflow == Overflow::Inadmissible,
             settles_cells: self.settles_cells,
         }
@@ -544,14 +542,13 @@ impl<'a> Overapproximation<'a> {
 }
 
 /// What the build's look-up of successor boxes reads ([`Overapproximation::grid_lookup`]): the
-/// axes' look-ups, made once with the over-approximation, and the domain, by reference. The build
+/// axes' look-ups, made once with the over-approximation, by reference (the domain is the union
+/// of the cells, `[b_0, b_n]` on each axis, which they know). The build
 /// takes one per group of cells; a copy of the axes' numbers per group cost some 100
 /// instructions a group (1 % of DC-DC's build).
 #[derive(Debug, Clone, Copy)]
 pub struct GridLookup<'a, const D: usize> {
     axes: &'a [AxisLookup<'a>; D],
-    domain_lo: &'a [f64; D],
-    domain_hi: &'a [f64; D],
     /// The overflow semantics is [`Overflow::Inadmissible`].
     inadmissible_outside: bool,
     /// Every axis's positions may settle cells ([`AxisLookup::settles_cells`]).
@@ -561,14 +558,11 @@ pub struct GridLookup<'a, const D: usize> {
 impl<const D: usize> GridLookup<'_, D> {
     /// [`Overapproximation::successors`] of the box `[lo, hi]` of `D` axes on a partition without
     /// zoom cells, without allocating: the grid index range of each axis, or `None` if the input
-    /// is inadmissible. The axes are a constant so that the build's hot loop unrolls.
+    /// is inadmissible. The axes are a constant so that the build's hot loop unrolls. A box
+    /// whose ends are all settled by their positions lies strictly inside the grid's cells, so
+    /// inside the domain (their union): the domain is tested only for the others.
     #[inline(always)]
     pub fn successor_grid_box(&self, lo: &[f64; D], hi: &[f64; D]) -> Option<[(usize, usize); D]> {
-        let inside = (0..D)
-            .fold(true, |inside, i| inside & (self.domain_lo[i] <= lo[i]) & (hi[i] <= self.domain_hi[i]));
-        if self.inadmissible_outside && !inside {
-            return None;
-        }
         let mut range = [(0, 0); D];
         // Both ends on every axis settled by their positions, tested together: one branch a box.
         if self.settles_cells {
@@ -582,6 +576,9 @@ impl<const D: usize> GridLookup<'_, D> {
             if settled {
                 return Some(range);
             }
+        }
+        if self.inadmissible_outside && !(0..D).all(|i| self.axes[i].covers(lo[i], hi[i])) {
+            return None;
         }
         for i in 0..D {
             range[i] = self.axes[i].cells_meeting_by_boundaries(lo[i], hi[i])?;
@@ -832,5 +829,48 @@ mod tests {
         assert!(matches!(over.successors(&outside), Successors::Cells(_)));
         let far = BoxN::new(vec![2.0, 2.0], vec![3.0, 3.0]);
         assert_eq!(over.successors(&far), Successors::Inadmissible);
+    }
+
+    proptest::proptest! {
+        /// The build's grid look-up is [`Overapproximation::successors`], under both overflow
+        /// semantics, on a uniform and a logarithmic grid, for boxes inside, across and outside
+        /// the domain, with ends on, next to and between boundaries.
+        #[test]
+        fn the_grid_lookup_is_the_general_one(
+            logarithmic in proptest::bool::ANY,
+            clip in proptest::bool::ANY,
+            corners in proptest::array::uniform4(-1.3f64..1.3),
+            snap in proptest::array::uniform4((proptest::bool::ANY, -2i32..=2)),
+        ) {
+            let q = if logarithmic {
+                Quantizer::Logarithmic(Logarithmic::from_eta_a(0.2, 0.4).expect("valid"))
+            } else {
+                Quantizer::uniform(0.1).expect("valid")
+            };
+            let axis = q.axis(-1.0, 1.0, CellSet::LevelsInX).expect("axis");
+            let p = Partition::new(vec![axis.clone(), axis.clone()]).expect("partition");
+            let b = axis.boundaries();
+            // An end snapped to its nearest boundary, moved by a few ulps.
+            let end = |k: usize| {
+                let (on, ulps) = snap[k];
+                if !on {
+                    return corners[k];
+                }
+                let near = b.iter().copied().min_by(|x, y| (x - corners[k]).abs().total_cmp(&(y - corners[k]).abs()));
+                let z = near.unwrap_or(corners[k]);
+                (0..ulps.unsigned_abs()).fold(z, |z, _| if ulps > 0 { z.next_up() } else { z.next_down() })
+            };
+            let (lo, hi) = ([end(0).min(end(1)), end(2).min(end(3))], [end(0).max(end(1)), end(2).max(end(3))]);
+            let overflow = if clip { Overflow::Clip } else { Overflow::Inadmissible };
+            let params = AbstractionParams { overflow, ..params(GrowthBound::Metzler) };
+            let inputs = paper_inputs();
+            let over = Overapproximation::new(&p, &Arm::PAPER, &inputs, &params).expect("valid");
+            let general = match over.successors(&BoxN::new(lo.to_vec(), hi.to_vec())) {
+                Successors::Cells(range) => Some(range.per_axis),
+                Successors::Inadmissible => None,
+            };
+            let grid = over.grid_lookup::<2>().successor_grid_box(&lo, &hi).map(|r| r.to_vec());
+            proptest::prop_assert_eq!(grid, general, "[{:?}, {:?}]", lo, hi);
+        }
     }
 }

@@ -617,6 +617,12 @@ impl AxisLookup<'_> {
         ((r >> SETTLE_BITS) as usize, settled)
     }
 
+    /// Whether `[lo, hi]` lies within the axis's range `[b_0, b_n]` (false for NaN).
+    #[inline(always)]
+    pub fn covers(&self, lo: f64, hi: f64) -> bool {
+        (self.origin <= lo) & (hi <= self.end)
+    }
+
     /// Whether positions may settle cells on this axis ([`AxisLookup::settled_cell`]): the slack
     /// is below half a cell (less `3 / 2^20`), as on uniform axes, and the axis has at most
     /// `2^31` cells.
