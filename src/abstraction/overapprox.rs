@@ -543,9 +543,9 @@ impl<'a> Overapproximation<'a> {
 
 /// What the build's look-up of successor boxes reads ([`Overapproximation::grid_lookup`]): the
 /// axes' look-ups, made once with the over-approximation, by reference (the domain is the union
-/// of the cells, `[b_0, b_n]` on each axis, which they know). The build
-/// takes one per group of cells; a copy of the axes' numbers per group cost some 100
-/// instructions a group (1 % of DC-DC's build).
+/// of the cells, `[b_0, b_n]` on each axis, which they know). The build takes one per group of
+/// cells; a copy of the axes' numbers per group cost some 90 instructions a group (0.7 % of
+/// DC-DC's build).
 #[derive(Debug, Clone, Copy)]
 pub struct GridLookup<'a, const D: usize> {
     axes: &'a [AxisLookup<'a>; D],

@@ -470,6 +470,7 @@ impl Axis {
     fn new(boundaries: Vec<f64>, levels: Vec<f64>, tie: Tie) -> Axis {
         let width = boundaries[boundaries.len() - 1] - boundaries[0];
         let cells_per_unit = levels.len() as f64 / width;
+        // Never settles until the slack is known.
         let settle = SettleTest::new(cells_per_unit, levels.len(), f64::INFINITY);
         let mut axis = Axis { boundaries, levels, tie, cells_per_unit, position_slack: 0.0, settle };
         // Below 0.5 every difference is exact (Sterbenz: position(b_j) lies in [j/2, 2j]); at
