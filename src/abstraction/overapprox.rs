@@ -233,6 +233,7 @@ impl<'a> Overapproximation<'a> {
             _ => Vec::new(),
         };
         let validated_steps = validated_steps(dynamics, inputs, params)?;
+        let axis_lookups: Vec<AxisLookup<'a>> = partition.axes().iter().map(|axis| axis.lookup()).collect();
         Ok(Overapproximation {
             partition,
             dynamics,
@@ -241,8 +242,8 @@ impl<'a> Overapproximation<'a> {
             metzler,
             validated_steps,
             domain: partition.domain(),
-            axis_lookups: partition.axes().iter().map(|axis| axis.lookup()).collect(),
-            settles_cells: partition.axes().iter().all(|axis| axis.lookup().settles_cells()),
+            settles_cells: axis_lookups.iter().all(AxisLookup::settles_cells),
+            axis_lookups,
         })
     }
 
@@ -857,8 +858,7 @@ mod tests {
                     return corners[k];
                 }
                 let near = b.iter().copied().min_by(|x, y| (x - corners[k]).abs().total_cmp(&(y - corners[k]).abs()));
-                let z = near.unwrap_or(corners[k]);
-                (0..ulps.unsigned_abs()).fold(z, |z, _| if ulps > 0 { z.next_up() } else { z.next_down() })
+                crate::space::quantize::properties::nudged(near.unwrap_or(corners[k]), ulps)
             };
             let (lo, hi) = ([end(0).min(end(1)), end(2).min(end(3))], [end(0).max(end(1)), end(2).max(end(3))]);
             let overflow = if clip { Overflow::Clip } else { Overflow::Inadmissible };

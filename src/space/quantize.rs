@@ -898,7 +898,7 @@ mod tests {
 }
 
 #[cfg(test)]
-mod properties {
+pub(crate) mod properties {
     use super::*;
     use proptest::prelude::*;
 
@@ -917,7 +917,7 @@ mod properties {
     }
 
     /// `z` moved by `ulps` representable numbers (down if negative).
-    fn nudged(z: f64, ulps: i32) -> f64 {
+    pub(crate) fn nudged(z: f64, ulps: i32) -> f64 {
         (0..ulps.unsigned_abs()).fold(z, |z, _| if ulps > 0 { z.next_up() } else { z.next_down() })
     }
 
