@@ -10,9 +10,10 @@
 //! shapes share one set of buckets, found through a bitmap of the occupied ones; a query reads
 //! their rows below the largest extents and tests each pair's extents. DC-DC: one class (the
 //! 2 x 2 boxes, 96 % of the pairs), the other 6 shapes mixed; the vehicle: all 8 shapes are
-//! classes. Building it visits each pair twice (three times without the build's
-//! [`ShapeTally`]) where the [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each
-//! transition twice (DC-DC: 932,918 admissible pairs against 3,782,927 transitions).
+//! classes. Building it visits each pair twice (once more for the shapes, and on several threads
+//! once more for the buckets of blocks of pairs, without the build's [`BoxTally`]) where the
+//! [`PreLists`](crate::abstraction::pre_lists::PreLists) visit each transition twice (DC-DC:
+//! 932,918 admissible pairs against 3,782,927 transitions).
 
 use std::ops::Range;
 
@@ -172,24 +173,24 @@ impl BoxPreIndex {
     /// cell's grid index by one division per axis, and a run of buckets needs stride 1 last), or
     /// if a query would read more than [`MAX_BUCKETS_PER_QUERY`] buckets.
     pub fn build(firsts: &[u32], extents: &[u8], strides: &[u32], shape: &[u32]) -> Option<BoxPreIndex> {
-        BoxPreIndex::build_with_shapes(firsts, extents, strides, shape, None)
+        BoxPreIndex::build_with_tally(firsts, extents, strides, shape, None)
     }
 
-    /// [`BoxPreIndex::build`] from the tally of the admissible boxes' shapes in pair order, as
-    /// the build counted them while writing them (`None`: counted here, in one more pass).
-    pub fn build_with_shapes(
+    /// [`BoxPreIndex::build`] from what the build counted of the boxes while writing them
+    /// (`None`: counted here, in more passes over the pairs).
+    pub fn build_with_tally(
         firsts: &[u32],
         extents: &[u8],
         strides: &[u32],
         shape: &[u32],
-        tally: Option<ShapeTally>,
+        tally: Option<BoxTally>,
     ) -> Option<BoxPreIndex> {
         let n_cells = shape.iter().map(|n| *n as usize).product::<usize>();
         let min_class_pairs = n_cells.div_ceil(CELLS_PER_CLASS_PAIR);
         BoxPreIndex::build_with(firsts, extents, strides, shape, min_class_pairs, tally)
     }
 
-    /// [`BoxPreIndex::build_with_shapes`] with a class for every shape of at least
+    /// [`BoxPreIndex::build_with_tally`] with a class for every shape of at least
     /// `min_class_pairs` pairs.
     fn build_with(
         firsts: &[u32],
@@ -197,7 +198,7 @@ impl BoxPreIndex {
         strides: &[u32],
         shape: &[u32],
         min_class_pairs: usize,
-        tally: Option<ShapeTally>,
+        tally: Option<BoxTally>,
     ) -> Option<BoxPreIndex> {
         let dim = strides.len();
         let row_major = (0..dim).all(|i| strides[i] == shape[i + 1..].iter().product::<u32>());
@@ -312,27 +313,47 @@ impl BoxPreIndex {
 /// and returns the number of pairs. The filling pass advances `ptr[c + 1]` through bucket `c`,
 /// after which bucket `c` is `ptr[c]..ptr[c + 1]`, with no second array of cursors.
 fn sizes_to_starts(ptr: &mut [u32]) -> usize {
-    let mut start = 0;
-    for p in ptr.iter_mut().skip(1) {
-        (*p, start) = (start, start + *p);
+    sizes_to_starts_from(&mut ptr[1..], 0) as usize
+}
+
+/// Turns consecutive bucket sizes into their starts, the first at `start`, and returns the end
+/// of the last.
+fn sizes_to_starts_from(sizes: &mut [u32], mut start: u32) -> u32 {
+    for size in sizes {
+        (*size, start) = (start, start + *size);
     }
-    start as usize
+    start
 }
 
 /// The classes and the mixed buckets of the boxes of `D` axes, by a counting sort: one pass
 /// counts the shapes (unless `tally` has them), one the buckets' sizes, one places the pairs. The
 /// last two run in parallel over ranges of buckets (cells), each task reading the pairs that may
-/// reach its range ([`pair_spans`]) and keeping those that do, so the index does not depend on
-/// the number of threads.
+/// reach its range ([`pair_spans`], evened out by [`bucket_ranges`]) and keeping those that do,
+/// and turning its part of the sizes into starts, so the index does not depend on the number of
+/// threads. The mixed buckets are sorted beside the placing pass, on a thread that a range with
+/// fewer pairs leaves free.
 fn buckets<const D: usize>(
     firsts: &[u32],
     extents: &[u8],
     n_cells: usize,
     min_class_pairs: usize,
-    tally: Option<ShapeTally>,
+    tally: Option<BoxTally>,
 ) -> Option<(Vec<ShapeClass>, Option<MixedShapes>)> {
     let (extents, _) = extents.as_chunks::<D>();
-    let tally = tally.unwrap_or_else(|| ShapeCounts::tally(extents));
+    let n_ranges = rayon::current_num_threads().min(n_cells).max(1);
+    let (tally, given) = match tally {
+        Some(BoxTally { shapes, buckets }) => (shapes, buckets),
+        None => (ShapeCounts::tally(extents), BlockBuckets::default()),
+    };
+    // One range needs no blocks.
+    let blocks = match n_ranges > 1 && given.block_pairs == 0 {
+        true => BlockBuckets::of(firsts, extents, SPAN_BLOCK),
+        false => given,
+    };
+    debug_assert!(
+        n_ranges <= 1 || blocks == BlockBuckets::of(firsts, extents, blocks.block_pairs),
+        "the blocks given are not the boxes'"
+    );
     // Past MAX_BUCKETS_PER_QUERY shapes the counts depend on how the pairs were split; both
     // sides are then None.
     debug_assert_eq!(
@@ -342,20 +363,21 @@ fn buckets<const D: usize>(
     );
     let shapes = ShapeCounts::of(tally)?;
     let (mut classes, max_extents, class_of) = classes_of(&shapes, n_cells, min_class_pairs);
-    let range_len = n_cells.div_ceil(rayon::current_num_threads()).max(1);
-    let spans = pair_spans(firsts, extents, range_len, n_cells.div_ceil(range_len));
+    let ranges = bucket_ranges(&blocks, n_cells, n_ranges);
+    let spans = pair_spans(&blocks, firsts.len(), &ranges);
     let first_class = classes.first().map_or([u8::MAX; D], |c| std::array::from_fn(|i| c.extents[i]));
-    let scan = PairScan { firsts, extents, shapes: &shapes, class_of, first_class, range_len, spans };
-    let mixed = size_buckets(&mut classes, &scan);
-    classes.par_iter_mut().for_each(|class| class.pairs = ZeroedArray::new(sizes_to_starts(&mut class.ptr)));
-    fill_buckets(&mut classes, &scan);
-    let mixed = (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed));
+    let scan = PairScan { firsts, extents, shapes: &shapes, class_of, first_class, ranges, spans };
+    let (mixed, range_pairs) = size_buckets(&mut classes, &scan);
+    let ((), mixed) = rayon::join(
+        || fill_buckets(&mut classes, &scan, &range_pairs),
+        || (!mixed.is_empty()).then(|| MixedShapes::new(n_cells, max_extents, &mixed)),
+    );
     Some((classes, mixed))
 }
 
-/// The classes (each shape of at least `min_class_pairs` pairs, its bucket pointers zeroed), the
-/// largest extents of the other shapes, and each shape's class or [`MIXED`] by the mixed-radix
-/// number of its extents.
+/// The classes (each shape of at least `min_class_pairs` pairs, its bucket pointers and pairs
+/// zeroed), the largest extents of the other shapes, and each shape's class or [`MIXED`] by the
+/// mixed-radix number of its extents.
 fn classes_of<const D: usize>(
     shapes: &ShapeCounts<D>,
     n_cells: usize,
@@ -373,7 +395,7 @@ fn classes_of<const D: usize>(
             classes.push(ShapeClass {
                 extents,
                 ptr: ZeroedArray::new(n_cells + 1),
-                pairs: ZeroedArray::new(0),
+                pairs: ZeroedArray::new(*n),
             });
             (classes.len() - 1) as u8
         })
@@ -395,8 +417,8 @@ struct PairScan<'a, const D: usize> {
     /// compared before the look-up in `class_of`; wider than any indexed box if there are no
     /// classes.
     first_class: [u8; D],
-    /// Buckets per range.
-    range_len: usize,
+    /// The ranges of buckets, consecutive from bucket 0 ([`bucket_ranges`]).
+    ranges: Vec<Range<usize>>,
     /// Per range, the pairs that may have their bucket in it ([`pair_spans`]).
     spans: Vec<Range<usize>>,
 }
@@ -406,11 +428,11 @@ impl<const D: usize> PairScan<'_, D> {
     /// whose bucket is in range `t`, in pair order.
     #[inline(always)]
     fn for_each(&self, t: usize, mut f: impl FnMut(u32, usize, &[u8; D], u8)) {
-        let (pairs, lo) = (self.spans[t].clone(), t * self.range_len);
+        let (pairs, lo, len) = (self.spans[t].clone(), self.ranges[t].start, self.ranges[t].len());
         let scanned = self.firsts[pairs.clone()].iter().zip(&self.extents[pairs.clone()]);
         for (pair, (first, e)) in (pairs.start..).zip(scanned) {
             let offset = (*first as usize).wrapping_sub(lo);
-            if offset >= self.range_len {
+            if offset >= len {
                 continue;
             }
             if *e == self.first_class {
@@ -422,14 +444,20 @@ impl<const D: usize> PairScan<'_, D> {
     }
 }
 
-/// The sizing pass, range by range in parallel: each class bucket's size at `ptr[c + 1]`, and
-/// the pairs of the mixed shapes, in pair order within each bucket.
-fn size_buckets<const D: usize>(classes: &mut [ShapeClass], scan: &PairScan<'_, D>) -> Vec<MixedPair> {
-    let sizes =
-        by_range(scan.spans.len(), classes.iter_mut().map(|class| class.ptr[1..].chunks_mut(scan.range_len)));
-    let mixed: Vec<Vec<MixedPair>> = (sizes.into_par_iter().enumerate())
+/// The sizing pass, range by range in parallel: each class bucket's size at `ptr[c + 1]`, the
+/// pairs of the mixed shapes, in pair order within each bucket, and per range each class's
+/// number of pairs.
+fn size_buckets<const D: usize>(
+    classes: &mut [ShapeClass],
+    scan: &PairScan<'_, D>,
+) -> (Vec<MixedPair>, Vec<Vec<u32>>) {
+    let sizes = by_range(
+        scan.spans.len(),
+        classes.iter_mut().map(|class| split_into(&mut class.ptr[1..], &scan.ranges).into_iter()),
+    );
+    let ranges: Vec<(Vec<MixedPair>, Vec<u32>)> = (sizes.into_par_iter().enumerate())
         .map(|(t, mut sizes): (usize, Vec<&mut [u32]>)| {
-            let (lo, mut mixed) = (t * scan.range_len, Vec::new());
+            let (lo, mut mixed) = (scan.ranges[t].start, Vec::new());
             // The first class apart, its slice out of the loop's look-ups (DC-DC's only class).
             let (sizes0, rest): (&mut [u32], &mut [&mut [u32]]) = match sizes.split_first_mut() {
                 Some((first, rest)) => (first, rest),
@@ -444,19 +472,31 @@ fn size_buckets<const D: usize>(classes: &mut [ShapeClass], scan: &PairScan<'_, 
                 0 => sizes0[offset] += 1,
                 class => rest[usize::from(class) - 1][offset] += 1,
             });
-            mixed
+            (mixed, sizes.iter().map(|sizes| sizes.iter().sum()).collect())
         })
         .collect();
+    let (mixed, range_pairs): (Vec<_>, Vec<_>) = ranges.into_iter().unzip();
     // Each bucket lies in one range: the concatenation keeps each bucket in pair order.
-    mixed.concat()
+    (mixed.concat(), range_pairs)
 }
 
-/// The filling pass, range by range in parallel: every pair of a class into its bucket, at the
-/// cursor that [`sizes_to_starts`] left at `ptr[c + 1]`.
-fn fill_buckets<const D: usize>(classes: &mut [ShapeClass], scan: &PairScan<'_, D>) {
-    let fills =
-        by_range(scan.spans.len(), classes.iter_mut().map(|class| class.ranges(scan.range_len).into_iter()));
+/// The filling pass, range by range in parallel, given each range's number of pairs per class:
+/// the range's bucket sizes into starts ([`sizes_to_starts`] in parts), then every pair of a
+/// class into its bucket, at the cursor left at `ptr[c + 1]`.
+fn fill_buckets<const D: usize>(
+    classes: &mut [ShapeClass],
+    scan: &PairScan<'_, D>,
+    range_pairs: &[Vec<u32>],
+) {
+    let fills = by_range(
+        scan.spans.len(),
+        (classes.iter_mut().enumerate())
+            .map(|(k, class)| class.ranges(&scan.ranges, range_pairs.iter().map(|r| r[k])).into_iter()),
+    );
     (fills.into_par_iter().enumerate()).for_each(|(t, mut fills)| {
+        for (cursors, _, base) in &mut fills {
+            sizes_to_starts_from(cursors, *base);
+        }
         // The first class apart, as in the sizing pass.
         let mut no_class = (&mut [][..], &mut [][..], 0);
         let (fill0, rest) = match fills.split_first_mut() {
@@ -476,37 +516,133 @@ fn fill_buckets<const D: usize>(classes: &mut [ShapeClass], scan: &PairScan<'_, 
     });
 }
 
-/// Pairs per block of [`pair_spans`]; 4 in unit tests, so that their few pairs make several.
+/// Pairs per block of [`BlockBuckets::of`]; 4 in unit tests, so that their few pairs make
+/// several.
 const SPAN_BLOCK: usize = if cfg!(test) { 4 } else { 1 << 12 };
 
-/// Per range of `range_len` buckets, the pairs that may have their bucket in it: from the first
-/// to the last block of [`SPAN_BLOCK`] pairs whose buckets meet the range. Boxes lie near their
-/// cell, so each range's task scans about its share of the pairs rather than all of them. One
-/// range: all pairs, without a pass.
-fn pair_spans<const D: usize>(
-    firsts: &[u32],
-    extents: &[[u8; D]],
-    range_len: usize,
-    n_ranges: usize,
-) -> Vec<Range<usize>> {
-    if n_ranges <= 1 {
-        return vec![0..firsts.len(); n_ranges];
+/// What a build counted of its boxes while writing them, which saves the index its passes over
+/// the pairs to count them: the shapes, and the buckets of each block of pairs.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct BoxTally {
+    /// The shapes of the admissible boxes, in pair order.
+    pub shapes: ShapeTally,
+    /// The buckets each block of pairs reaches.
+    pub buckets: BlockBuckets,
+}
+
+/// Per block of `block_pairs` consecutive pairs (the last block may be shorter), the lowest and
+/// the highest bucket (lowest cell of a box) of its admissible pairs; `(u32::MAX, 0)` if it has
+/// none.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct BlockBuckets {
+    /// Pairs per block (0: no blocks).
+    pub block_pairs: usize,
+    /// Per block, its lowest and highest bucket.
+    pub bounds: Vec<(u32, u32)>,
+}
+
+impl BlockBuckets {
+    /// The buckets of the blocks of `block_pairs` pairs, in parallel.
+    fn of<const D: usize>(firsts: &[u32], extents: &[[u8; D]], block_pairs: usize) -> Self {
+        let bounds = (firsts.par_chunks(block_pairs).zip(extents.par_chunks(block_pairs)))
+            .map(|(firsts, extents)| {
+                (firsts.iter().zip(extents).filter(|(_, e)| e[0] != 0))
+                    .fold((u32::MAX, 0), |(lo, hi), (first, _)| (lo.min(*first), hi.max(*first)))
+            })
+            .collect();
+        BlockBuckets { block_pairs, bounds }
     }
-    // Per block, the lowest and highest bucket of its admissible pairs.
-    let blocks: Vec<(usize, usize)> = (firsts.par_chunks(SPAN_BLOCK).zip(extents.par_chunks(SPAN_BLOCK)))
-        .map(|(firsts, extents)| {
-            (firsts.iter().zip(extents).filter(|(_, e)| e[0] != 0))
-                .fold((usize::MAX, 0), |(lo, hi), (first, _)| {
-                    (lo.min(*first as usize), hi.max(*first as usize))
-                })
+}
+
+/// `slice` cut into consecutive parts of the lengths of `ranges`.
+fn split_into<'a>(mut slice: &'a mut [u32], ranges: &[Range<usize>]) -> Vec<&'a mut [u32]> {
+    (ranges.iter())
+        .map(|range| {
+            let (part, rest) = std::mem::take(&mut slice).split_at_mut(range.len());
+            slice = rest;
+            part
+        })
+        .collect()
+}
+
+/// `n_ranges` consecutive ranges of the `n_cells` buckets whose spans ([`pair_spans`]) are about
+/// even: the least largest span, in blocks, for which ranges grown greedily from bucket 0 reach
+/// the last bucket, by a search over that span. A range `a..b` spans at most the blocks from the
+/// first whose highest bucket (or an earlier block's) is at least `a` to the last whose lowest
+/// (or a later block's) is below `b`, and that bound is what is evened out. Where boxes lie near
+/// their cells the ranges are about equal (the vehicle's two span 0.53 of the pairs each, equal
+/// halves 0.54 and 0.52); DC-DC's two modes move boxes far apart, and equal halves span 0.60 and
+/// 0.89 of the pairs, the evened ranges 0.74 each. Without blocks or with one range: equal
+/// ranges.
+fn bucket_ranges(blocks: &BlockBuckets, n_cells: usize, n_ranges: usize) -> Vec<Range<usize>> {
+    let equal = || {
+        let len = n_cells.div_ceil(n_ranges.max(1)).max(1);
+        (0..n_ranges).map(|t| (t * len).min(n_cells)..((t + 1) * len).min(n_cells)).collect()
+    };
+    let bounds = &blocks.bounds;
+    if n_ranges <= 1 || bounds.is_empty() {
+        return equal();
+    }
+    // Per block, the highest bucket of it and the blocks before; the lowest of it and after.
+    let highest_to: Vec<usize> = (bounds.iter())
+        .scan(0, |m, (_, hi)| {
+            *m = (*m).max(*hi as usize);
+            Some(*m)
         })
         .collect();
-    (0..n_ranges)
-        .map(|t| {
-            let buckets = t * range_len..(t + 1) * range_len;
-            let meets = |(lo, hi): &(usize, usize)| *lo < buckets.end && *hi >= buckets.start;
-            match (blocks.iter().position(meets), blocks.iter().rposition(meets)) {
-                (Some(a), Some(b)) => a * SPAN_BLOCK..((b + 1) * SPAN_BLOCK).min(firsts.len()),
+    let mut lowest_from: Vec<usize> = (bounds.iter().rev())
+        .scan(usize::MAX, |m, (lo, _)| {
+            *m = (*m).min(*lo as usize);
+            Some(*m)
+        })
+        .collect();
+    lowest_from.reverse();
+    // The blocks a range a..b may span: from the first with highest_to >= a to the last with
+    // lowest_from < b (both arrays ascend).
+    let span = |a: usize, b: usize| {
+        let (first, last) = (highest_to.partition_point(|h| *h < a), lowest_from.partition_point(|l| *l < b));
+        last.saturating_sub(first)
+    };
+    // Ranges grown from bucket 0, each as far as its span stays within `most`; None if they do
+    // not reach the last bucket.
+    let grown = |most: usize| -> Option<Vec<Range<usize>>> {
+        let mut ranges = Vec::with_capacity(n_ranges);
+        let mut a = 0;
+        for _ in 0..n_ranges {
+            // The furthest end b > a whose span is within `most` (span grows with b), at least a + 1.
+            let (mut lo, mut hi) = ((a + 1).min(n_cells), n_cells);
+            while lo < hi {
+                let mid = lo + (hi - lo).div_ceil(2);
+                if span(a, mid) <= most { lo = mid } else { hi = mid - 1 }
+            }
+            ranges.push(a..lo);
+            a = lo;
+        }
+        (a == n_cells).then_some(ranges)
+    };
+    let (mut lo, mut hi) = (0, bounds.len());
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if grown(mid).is_some() { hi = mid } else { lo = mid + 1 }
+    }
+    grown(lo).unwrap_or_else(equal)
+}
+
+/// Per range of buckets, the pairs that may have their bucket in it: from the first to the last
+/// block whose buckets meet the range. Boxes lie near their cell, so each range's task scans
+/// about its share of the pairs rather than all of them. One range: all pairs, without looking
+/// at the blocks.
+fn pair_spans(blocks: &BlockBuckets, n_pairs: usize, ranges: &[Range<usize>]) -> Vec<Range<usize>> {
+    if ranges.len() <= 1 {
+        return vec![0..n_pairs; ranges.len()];
+    }
+    let (bounds, block_pairs) = (&blocks.bounds, blocks.block_pairs);
+    debug_assert_eq!(bounds.len(), n_pairs.div_ceil(block_pairs.max(1)), "a bound per block");
+    (ranges.iter())
+        .map(|buckets| {
+            let meets = |(lo, hi): &(u32, u32)| (*lo as usize) < buckets.end && *hi as usize >= buckets.start;
+            match (bounds.iter().position(meets), bounds.iter().rposition(meets)) {
+                (Some(a), Some(b)) => a * block_pairs..((b + 1) * block_pairs).min(n_pairs),
                 _ => 0..0,
             }
         })
@@ -524,28 +660,29 @@ fn by_range<P>(n_ranges: usize, per_class: impl Iterator<Item = impl Iterator<It
 }
 
 impl ShapeClass {
-    /// Per range of `range_len` buckets, the cursors of its buckets (their starts, which the
-    /// filling pass advances to their ends), its part of `pairs`, and where that part starts.
-    fn ranges(&mut self, range_len: usize) -> Vec<(&mut [u32], &mut [u32], u32)> {
-        let mut rest: &mut [u32] = &mut self.pairs;
-        let end = rest.len() as u32;
-        let mut ranges = Vec::new();
-        let mut cursors = self.ptr[1..].chunks_mut(range_len).peekable();
-        while let Some(range) = cursors.next() {
-            // A range's pairs end where the next range's start: at its first bucket's cursor.
-            let (start, next) = (range[0], cursors.peek().map_or(end, |next| next[0]));
-            let (part, after) = std::mem::take(&mut rest).split_at_mut((next - start) as usize);
-            rest = after;
-            ranges.push((range, part, start));
-        }
-        ranges
+    /// Per range of buckets, given its number of pairs: the sizes of its buckets (which the
+    /// filling pass turns into cursors), its part of `pairs`, and where that part starts.
+    fn ranges(
+        &mut self,
+        ranges: &[Range<usize>],
+        range_pairs: impl Iterator<Item = u32>,
+    ) -> Vec<(&mut [u32], &mut [u32], u32)> {
+        let (mut rest, mut start): (&mut [u32], u32) = (&mut self.pairs, 0);
+        (split_into(&mut self.ptr[1..], ranges).into_iter().zip(range_pairs))
+            .map(|(sizes, n)| {
+                let (part, after) = std::mem::take(&mut rest).split_at_mut(n as usize);
+                rest = after;
+                start += n;
+                (sizes, part, start - n)
+            })
+            .collect()
     }
 }
 
 /// The shapes of admissible boxes and their counts, in the order first met, tallied as the boxes
 /// come: neighbouring pairs mostly share a shape, so a run of one shape is counted in a register
 /// and added when the shape changes. The build tallies its boxes as it writes them, which saves
-/// the index a pass over the pairs ([`BoxPreIndex::build_with_shapes`]).
+/// the index a pass over the pairs ([`BoxPreIndex::build_with_tally`]).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ShapeTally {
     /// Each shape (its extents packed by [`pack`]) and its number of pairs, in the order first
@@ -784,6 +921,24 @@ mod tests {
         }
     }
 
+    /// Boxes two cells above their pairs' cells: equal halves of 8 buckets would span 1 and 3
+    /// of the 4 blocks of 2 pairs, the evened ranges 0..6 and 6..8 span 2 each.
+    #[test]
+    fn bucket_ranges_even_out_the_spans() {
+        let blocks = BlockBuckets { block_pairs: 2, bounds: vec![(2, 3), (4, 5), (6, 7), (7, 7)] };
+        assert_eq!(pair_spans(&blocks, 8, &[0..4, 4..8]), vec![0..2, 2..8]);
+        let ranges = bucket_ranges(&blocks, 8, 2);
+        assert_eq!(ranges, vec![0..6, 6..8]);
+        assert_eq!(pair_spans(&blocks, 8, &ranges), vec![0..4, 4..8]);
+        // One range, or no blocks: equal ranges.
+        assert_eq!(bucket_ranges(&blocks, 8, 1), vec![0..8]);
+        assert_eq!(bucket_ranges(&BlockBuckets::default(), 8, 3), vec![0..3, 3..6, 6..8]);
+        // Blocks without pairs ((u32::MAX, 0)) reach no range.
+        let blocks = BlockBuckets { block_pairs: 2, bounds: vec![(0, 1), (u32::MAX, 0), (6, 7)] };
+        assert_eq!(bucket_ranges(&blocks, 8, 2), vec![0..6, 6..8]);
+        assert_eq!(pair_spans(&blocks, 6, &[0..6, 6..8]), vec![0..2, 4..6]);
+    }
+
     /// Thread pools of one and three threads: the index must not depend on the count.
     fn pools() -> &'static (rayon::ThreadPool, rayon::ThreadPool) {
         static POOLS: std::sync::OnceLock<(rayon::ThreadPool, rayon::ThreadPool)> =
@@ -826,17 +981,30 @@ mod tests {
             }
             let build = || BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs, None);
             let index = build().expect("extents below 4");
-            // The shapes tallied as a build would, in two runs of pairs merged, give the same index.
+            // The shapes tallied as a build would, in two runs of pairs merged, and the buckets of
+            // blocks of 3 pairs give the same index, on 3 threads too.
             let tally = |pairs: std::ops::Range<usize>| {
                 let mut tally = ShapeTally::default();
                 pairs.map(|p| &extents[p * dim..(p + 1) * dim]).filter(|e| e[0] != 0).for_each(|e| tally.add(e));
                 tally
             };
             let half = firsts.len() / 2;
-            let tallied = tally(0..half).then(tally(half..firsts.len()));
-            let from_tally = BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs, Some(tallied));
-            proptest::prop_assert_eq!(from_tally.as_ref(), Some(&index), "from a tally");
+            let bounds = (0..firsts.len().div_ceil(3))
+                .map(|b| {
+                    (3 * b..(3 * b + 3).min(firsts.len()))
+                        .filter(|p| extents[p * dim] != 0)
+                        .fold((u32::MAX, 0), |(lo, hi), p| (lo.min(firsts[p]), hi.max(firsts[p])))
+                })
+                .collect();
+            let tallied = BoxTally {
+                shapes: tally(0..half).then(tally(half..firsts.len())),
+                buckets: BlockBuckets { block_pairs: 3, bounds },
+            };
+            let from_tally =
+                || BoxPreIndex::build_with(&firsts, &extents, &strides, &shape, min_class_pairs, Some(tallied.clone()));
             let (one, three) = pools();
+            proptest::prop_assert_eq!(from_tally(), Some(index.clone()), "from a tally");
+            proptest::prop_assert_eq!(three.install(from_tally), Some(index.clone()), "from a tally on three threads");
             proptest::prop_assert_eq!(one.install(build), Some(index.clone()), "on one thread");
             proptest::prop_assert_eq!(three.install(build), Some(index.clone()), "on three threads");
             let n_cells: u32 = shape.iter().product();

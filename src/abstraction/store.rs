@@ -13,7 +13,7 @@ use crate::abstraction::inputs::InputId;
 use crate::abstraction::invariance::ClassMotions;
 use crate::abstraction::overapprox::{GridLookup, Overapproximation, Successors};
 use crate::abstraction::post::{GridBox, MAX_BOX_DIM, Post};
-use crate::abstraction::pre_index::{BoxPreIndex, MAX_INDEX_DIM, ShapeTally};
+use crate::abstraction::pre_index::{BlockBuckets, BoxPreIndex, BoxTally, MAX_INDEX_DIM, ShapeTally};
 use crate::abstraction::pre_lists::{self, PairSink, PreLists, Transitions};
 use crate::error::{Error, Result};
 use crate::math::{BoxN, DivU32, Rk4};
@@ -145,6 +145,9 @@ struct BoxRow<'a> {
     /// The shapes of its admissible boxes, for the pre index (boxes of at most
     /// [`MAX_INDEX_DIM`] axes).
     shapes: ShapeTally,
+    /// The lowest and the highest first cell of its admissible boxes (`(u32::MAX, 0)`: none yet),
+    /// for the pre index ([`BlockBuckets`]).
+    buckets: (u32, u32),
 }
 
 /// Where a run of cells' successors go: lists, or boxes in place.
@@ -241,7 +244,8 @@ impl<'a> BoxRow<'a> {
         debug_assert!(firsts.iter().all(|f| *f == 0) && extents.iter().all(|e| *e == 0));
         let (pairs, too_wide, counts_so_far, shapes) =
             (0, false, RelationCounts::default(), ShapeTally::default());
-        BoxRow { firsts, extents, nominal, keep_nominal, pairs, too_wide, counts_so_far, shapes }
+        let buckets = (u32::MAX, 0);
+        BoxRow { firsts, extents, nominal, keep_nominal, pairs, too_wide, counts_so_far, shapes, buckets }
     }
 
     /// Whether every pair of the row has been written.
@@ -285,6 +289,7 @@ impl<'a> BoxRow<'a> {
         }
         let pair = self.pairs;
         self.firsts[pair] = first as u32;
+        self.buckets = (self.buckets.0.min(first as u32), self.buckets.1.max(first as u32));
         self.extents[pair * D..(pair + 1) * D].copy_from_slice(&extents);
         self.counts_so_far.add_pair(successors, self_loop);
         if D <= MAX_INDEX_DIM {
@@ -709,10 +714,10 @@ impl PreRelation {
     /// The pre relation of the posts: an index of the boxes where a query reads at most
     /// [`MAX_BUCKETS_PER_QUERY`](crate::abstraction::pre_index::MAX_BUCKETS_PER_QUERY) buckets,
     /// lists otherwise.
-    /// `shapes` is the tally of the boxes' shapes if the build counted them.
-    fn of(posts: &Posts, n_cells: usize, shapes: Option<ShapeTally>) -> PreRelation {
+    /// `tally` is what the build counted of the boxes, if it did.
+    fn of(posts: &Posts, n_cells: usize, tally: Option<BoxTally>) -> PreRelation {
         if let Posts::Boxes { firsts, extents, strides, shape } = posts
-            && let Some(index) = BoxPreIndex::build_with_shapes(firsts, extents, strides, shape, shapes)
+            && let Some(index) = BoxPreIndex::build_with_tally(firsts, extents, strides, shape, tally)
         {
             return PreRelation::Index(index);
         }
@@ -837,7 +842,7 @@ impl Abstraction {
 
     /// The store from a box store built in place.
     fn from_box_store(partition: &Partition, n_inputs: usize, store: BoxStore) -> Self {
-        let BoxStore { firsts, extents, nominal, counts, shapes, .. } = store;
+        let BoxStore { firsts, extents, nominal, counts, tally, .. } = store;
         let strides = partition.strides().iter().map(|s| *s as u32).collect();
         let shape = partition.axes().iter().map(|a| a.n_cells() as u32).collect();
         Abstraction::from_posts(
@@ -846,7 +851,7 @@ impl Abstraction {
             Posts::Boxes { firsts, extents, strides, shape },
             nominal,
             Some(counts),
-            Some(shapes),
+            Some(tally),
         )
     }
 
@@ -867,7 +872,7 @@ impl Abstraction {
     }
 
     /// Builds the pre relation and computes the figures; `counts` are the relation's counts and
-    /// `shapes` the tally of its boxes' shapes if the rows counted them as they were built, else
+    /// `tally` what the rows counted of their boxes if they counted it as they were built, else
     /// they are counted here.
     fn from_posts(
         n_cells: usize,
@@ -875,10 +880,10 @@ impl Abstraction {
         posts: Posts,
         nominal: Vec<u32>,
         counts: Option<RelationCounts>,
-        shapes: Option<ShapeTally>,
+        tally: Option<BoxTally>,
     ) -> Self {
         let encoding = Instant::now();
-        let pre = PreRelation::of(&posts, n_cells, shapes);
+        let pre = PreRelation::of(&posts, n_cells, tally);
         let pre_secs = encoding.elapsed().as_secs_f64();
         let RelationCounts { transitions, admissible_pairs, self_loops } =
             counts.unwrap_or_else(|| posts.count(n_inputs));
@@ -1043,8 +1048,8 @@ struct BoxStore {
     nominal: Vec<u32>,
     counts: RelationCounts,
     /// The shapes of the admissible boxes in pair order (boxes of at most [`MAX_INDEX_DIM`]
-    /// axes).
-    shapes: ShapeTally,
+    /// axes) and the buckets of each chunk's pairs.
+    tally: BoxTally,
     /// A box had more than 255 cells along an axis: the build is redone with lists.
     too_wide: bool,
 }
@@ -1069,27 +1074,29 @@ fn build_box_store(
         (0..n_chunks).map(|_| Default::default()).collect()
     };
     let task = crate::progress::Task::new("abstraction: cells", n_cells as u64);
-    let chunks: Vec<(RelationCounts, bool, ShapeTally)> = firsts
+    let chunks: Vec<(RelationCounts, bool, ShapeTally, (u32, u32))> = firsts
         .par_chunks_mut(row_pairs)
         .zip(extents.par_chunks_mut(row_pairs * dim))
         .zip(nominal_chunks)
         .enumerate()
         .map_init(
             || Scratch::new(partition, n_inputs),
-            |scratch, (chunk, ((firsts, extents), nominal))| -> Result<(RelationCounts, bool, ShapeTally)> {
+            |scratch, (chunk, ((firsts, extents), nominal))| {
                 let mut row = BoxRow::new(firsts, extents, nominal);
                 let built = build_chunk(over, classes, skip, scratch, chunk, &mut Rows::Boxes(&mut row))?;
                 debug_assert!(row.is_full());
                 task.advance(built as u64);
-                Ok((row.counts_so_far, row.too_wide, row.shapes))
+                Ok((row.counts_so_far, row.too_wide, row.shapes, row.buckets))
             },
         )
         .collect::<Result<_>>()?;
     let counts = chunks.iter().fold(RelationCounts::default(), |a, (c, ..)| a.sum(*c));
-    let too_wide = chunks.iter().any(|(_, wide, _)| *wide);
+    let too_wide = chunks.iter().any(|(_, wide, ..)| *wide);
+    let bounds = chunks.iter().map(|(.., buckets)| *buckets).collect();
     // The chunks in cell order: their tallies in pair order.
-    let shapes = chunks.into_iter().fold(ShapeTally::default(), |a, (.., shapes)| a.then(shapes));
-    Ok(BoxStore { firsts, extents, nominal: nominal_cells, counts, shapes, too_wide })
+    let shapes = chunks.into_iter().fold(ShapeTally::default(), |a, (.., shapes, _)| a.then(shapes));
+    let tally = BoxTally { shapes, buckets: BlockBuckets { block_pairs: row_pairs, bounds } };
+    Ok(BoxStore { firsts, extents, nominal: nominal_cells, counts, tally, too_wide })
 }
 
 /// Appends the successors of the cells of `chunk` (the `chunk`-th run of [`ROW_CELLS`] cells) to
