@@ -516,8 +516,8 @@ fn fill_buckets<const D: usize>(
     });
 }
 
-/// Pairs per block of [`BlockBuckets::of`]; 4 in unit tests, so that their few pairs make
-/// several.
+/// Pairs per block when the index finds the blocks' buckets itself ([`BlockBuckets::of`], without
+/// the build's tally); 4 in unit tests, so that their few pairs make several.
 const SPAN_BLOCK: usize = if cfg!(test) { 4 } else { 1 << 12 };
 
 /// What a build counted of its boxes while writing them, which saves the index its passes over
