@@ -146,7 +146,7 @@ struct BoxRow<'a> {
     /// [`MAX_INDEX_DIM`] axes).
     shapes: ShapeTally,
     /// The lowest and the highest first cell of its admissible boxes (`(u32::MAX, 0)`: none yet),
-    /// for the pre index ([`BlockBuckets`]).
+    /// for the pre index ([`BlockBuckets`]; boxes of at most [`MAX_INDEX_DIM`] axes).
     buckets: (u32, u32),
 }
 
@@ -289,11 +289,11 @@ impl<'a> BoxRow<'a> {
         }
         let pair = self.pairs;
         self.firsts[pair] = first as u32;
-        self.buckets = (self.buckets.0.min(first as u32), self.buckets.1.max(first as u32));
         self.extents[pair * D..(pair + 1) * D].copy_from_slice(&extents);
         self.counts_so_far.add_pair(successors, self_loop);
         if D <= MAX_INDEX_DIM {
             self.shapes.add(&extents);
+            self.buckets = (self.buckets.0.min(first as u32), self.buckets.1.max(first as u32));
         }
         if self.keep_nominal {
             let centre: [f64; D] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
