@@ -10,7 +10,7 @@
 //! use symbench::{job, plant::PlantKind, world::World};
 //! let world = World::load(Path::new("worlds/paper-delay-free-plan.toml"))?;
 //! let model = job::synthesize::build(&world)?; // the abstraction: 25 cells, 1831 transitions
-//! assert_eq!(model.store().n_transitions(), 1831);
+//! assert_eq!(model.stats().transitions, 1831);
 //! let run = job::run::run(&world, PlantKind::Ode, &job::run::Recording::Off)?; // synthesis, closed loop
 //! println!("{}: {} waypoints", run.trace.outcome.name(), run.waypoints_reached);
 //! # Ok::<(), symbench::Error>(())
@@ -22,6 +22,7 @@ pub mod progress; //        counts of long work, for a sink the program installs
 pub mod interrupt; //       a stop request long work polls (the program installs the signal handler)
 pub mod budget; //          the memory budget work is refused beyond
 pub mod zeroed; //          large zeroed arrays on huge pages (the store, the pre index)
+pub mod bits; //            sets of node ids as bits (the games' targets and winning sets)
 pub mod math; //            boxes, RK4, growth-bound exponentials, seeded RNG
 pub mod space; //           quantizers and the partition (zoom refinement)
 pub mod model; //           systems x' = f(x, u) and the delays of eq. (21)

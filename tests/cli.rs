@@ -942,7 +942,8 @@ fn bad_delay_parameters_get_clear_errors() {
     assert_world_errors(&cases);
 }
 
-/// A model over the memory budget is refused before it is allocated, with exit 2.
+/// A model over the memory budget is refused before it is allocated, with exit 2: 51 inputs
+/// and two pending ones are 3721 x 51^2 = 9.7 million states, some 116 MB for the games.
 #[test]
 fn time_delay_model_over_the_budget_is_refused() {
     let text = variant(
@@ -951,7 +952,7 @@ fn time_delay_model_over_the_budget_is_refused() {
         "quantizer = { kind = \"uniform\", eta = 0.1 }",
     );
     let path = write_world("huge.toml", &text);
-    let out = symbench(&["abstract", arg(&path), "--memory-budget", "4096"]);
+    let out = symbench(&["abstract", arg(&path), "--memory-budget", "64"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(

@@ -504,7 +504,7 @@ fn exercise(file: &Path, text: &str) -> std::result::Result<(), Error> {
         if world.time_delay.is_none() && pairs <= MAX_BUILD_PAIRS && substeps <= MAX_BUILD_SUBSTEPS {
             // What `abstract` runs: the over-approximation again, then the store.
             let built = build(&world)?;
-            let _ = (built.store().stats(), over.params());
+            let _ = (built.stats(), over.params());
         }
     }
     if world.arm().is_ok() && world.spec.is_some() {

@@ -264,12 +264,11 @@ fn a_stop_request_interrupts_the_library() {
     let built = symbench::job::synthesize::build(&delayed).map(|_| ());
     assert!(matches!(built, Err(Error::Interrupted { stage: "the time-delay model" })), "{built:?}");
     let spec = world.spec.as_ref().expect("spec");
-    let abstraction = finished.synthesized.abstraction();
+    let abstraction = finished.synthesized.built.delay_free().expect("delay-free");
     let controller =
         symbench::synthesis::controller::Controller::synthesize(abstraction, &spec.rounded, spec.synthesis);
     assert!(matches!(controller, Err(Error::Interrupted { stage: "synthesis" })), "{:?}", controller.err());
-    let check =
-        symbench::check::check(&over, finished.synthesized.abstraction(), &world.check).expect("check");
+    let check = symbench::check::check(&over, abstraction, &world.check).expect("check");
     assert!(check.interrupted && check.cells_checked == 0 && check.pairs_checked == 0);
     let recorded = symbench::record::record(&path, &recording_input(&world, &finished));
     assert!(matches!(recorded, Err(Error::Interrupted { stage: "the recording" })), "{recorded:?}");
@@ -293,7 +292,8 @@ fn recording_input<'a>(
         world_name: &world.name,
         state_set: &world.state_set,
         over: &s.built.over,
-        abstraction: s.abstraction(),
+        system: s.system(),
+        transitions: s.built.stats().transitions,
         time_delay: None,
         controller: &s.controller,
         sound_abstraction: world.is_sound(),
@@ -313,7 +313,7 @@ fn closed_loop(
     let parts = symbench::sim::Loop {
         partition: &world.partition,
         state_set: &world.state_set,
-        abstraction: s.abstraction(),
+        system: s.system(),
         inputs: &world.inputs,
         controller: &s.controller,
         tracking: s.built.tracking(),

@@ -232,7 +232,7 @@ fn controller_moves_strictly_decrease_the_worst_case_value() {
         for cell in world.partition.cell_ids() {
             let Some(v) = stage.value.get(cell.index()) else { continue };
             if v == 0 {
-                assert!(stage.target[cell.index()]);
+                assert!(stage.target.contains(cell.index()));
                 continue;
             }
             let (input, next) = controller
@@ -252,7 +252,7 @@ fn cells_loop<'a>(world: &'a World, abstraction: &'a Abstraction, controller: &'
     Loop {
         partition: &world.partition,
         state_set: &world.state_set,
-        abstraction,
+        system: abstraction,
         inputs: &world.inputs,
         controller,
         tracking: Tracking::Cells,

@@ -96,7 +96,8 @@ fn skipping_the_avoided_cells_keeps_the_controller() {
     let (full, skip) = (synthesize(&full_world).expect("synth"), synthesize(&skip_world).expect("synth"));
     let avoid = &full_world.spec.as_ref().expect("spec").rounded.avoid;
     assert!(avoid.iter().filter(|a| **a).count() > 1_000);
-    let (a_full, a_skip) = (full.abstraction(), skip.abstraction());
+    let (a_full, a_skip) =
+        (full.built.delay_free().expect("delay-free"), skip.built.delay_free().expect("delay-free"));
     assert!(a_skip.n_transitions() < a_full.n_transitions());
     for c in full_world.partition.cell_ids() {
         for u in full_world.inputs.input_ids() {
@@ -128,7 +129,7 @@ fn skipping_the_nominal_successors_keeps_the_relation() {
     let n_pairs = world.partition.n_cells() * world.inputs.n_inputs();
     assert_eq!(kept.stats().store_bytes - skipped.stats().store_bytes, 4 * n_pairs);
     let sound = synthesize(&world).expect("synth");
-    assert!(pairs().all(|(c, u)| sound.abstraction().nominal_successor(c, u).is_none()));
+    assert!(pairs().all(|(c, u)| sound.system().nominal_successor(c, u).is_none()));
 
     let plan_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds/paper-delay-free-plan.toml");
     let plan_world = World::load(&plan_file).expect("shipped world");
@@ -136,7 +137,7 @@ fn skipping_the_nominal_successors_keeps_the_relation() {
     let plan = synthesize(&plan_world).expect("synth");
     let plan_pairs =
         plan_world.partition.cell_ids().flat_map(|c| plan_world.inputs.input_ids().map(move |u| (c, u)));
-    assert!(plan_pairs.filter(|(c, u)| plan.abstraction().nominal_successor(*c, *u).is_some()).count() > 0);
+    assert!(plan_pairs.filter(|(c, u)| plan.system().nominal_successor(*c, *u).is_some()).count() > 0);
 }
 
 #[test]

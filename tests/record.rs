@@ -249,7 +249,7 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
     let parts = Loop {
         partition: &world.partition,
         state_set: &world.state_set,
-        abstraction: &abstraction,
+        system: &abstraction,
         inputs: &world.inputs,
         controller: &controller,
         tracking: Tracking::Cells,
@@ -261,7 +261,8 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
         world_name: &world.name,
         state_set: &world.state_set,
         over: &over,
-        abstraction: &abstraction,
+        system: &abstraction,
+        transitions: abstraction.n_transitions(),
         controller: &controller,
         sound_abstraction: true,
         trace: &trace,

@@ -7,14 +7,15 @@ mod common;
 use symbench::abstraction::time_delay::params::{DelayRule, DelaySteps, SegmentRanges, TimeDelayParams};
 use symbench::abstraction::time_delay::rule::DelayedDynamics;
 use symbench::abstraction::time_delay::state::StateId;
-use symbench::abstraction::time_delay::{InitialCondition, TimeDelayModel};
-use symbench::abstraction::{Abstraction, InputId, Overapproximation};
+use symbench::abstraction::time_delay::{InitialCondition, Nodes, TimeDelayModel};
+use symbench::abstraction::{Abstraction, InputId, Overapproximation, TransitionSystem};
 use symbench::check::CheckParams;
 use symbench::check::time_delay::check_time_delay;
 use symbench::plant::{Delays, OdePlant};
 use symbench::sim::{self, Outcome, SimParams, Tracking};
 use symbench::space::grid::CellId;
 use symbench::synthesis::controller::{Controller, SynthesisKind};
+use symbench::synthesis::shift_games::time_delay_games;
 use symbench::world::World;
 
 fn load(name: &str) -> World {
@@ -68,10 +69,8 @@ fn zero_gain_and_no_input_delay_reduce_to_the_delay_free_model() {
             let state = StateId(s);
             let cell = model.newest(state);
             for u in 0..world.inputs.n_inputs() as u32 {
-                let mut cells: Vec<CellId> = model
-                    .store()
-                    .post(state.node(), InputId(u))
-                    .iter()
+                let mut cells: Vec<CellId> = successors(&model, state.node(), InputId(u))
+                    .into_iter()
                     .map(|n| model.newest(StateId::of_node(n)))
                     .collect();
                 cells.sort_unstable();
@@ -83,6 +82,20 @@ fn zero_gain_and_no_input_delay_reduce_to_the_delay_free_model() {
                 );
             }
         }
+    }
+}
+
+/// The successors of a state under an input, whatever holds the model.
+fn successors(model: &TimeDelayModel, node: CellId, input: InputId) -> Vec<CellId> {
+    (model as &dyn TransitionSystem).successors(node, input)
+}
+
+/// The store a model's transitions come from: its explicit store, or its shift register's
+/// delay-free relation.
+fn relation(model: &TimeDelayModel) -> &Abstraction {
+    match model.nodes() {
+        Nodes::Explicit { store, .. } => store,
+        Nodes::Implicit(register) => register.relation(),
     }
 }
 
@@ -98,10 +111,8 @@ fn zero_delays_are_a_damping_change() {
     for s in 0..model.n_states() as u32 {
         let cell = model.newest(StateId(s));
         for u in 0..world.inputs.n_inputs() as u32 {
-            let cells: Vec<CellId> = model
-                .store()
-                .post(StateId(s).node(), InputId(u))
-                .iter()
+            let cells: Vec<CellId> = successors(&model, StateId(s).node(), InputId(u))
+                .into_iter()
                 .map(|n| model.newest(StateId::of_node(n)))
                 .collect();
             let mut sorted = cells.clone();
@@ -121,7 +132,7 @@ fn pending_inputs_are_a_fifo() {
     let zero = world.inputs.nearest(&[0.0]).expect("u = 0");
     assert_eq!(initial.pending, vec![zero, zero]);
     for u in [InputId(3), InputId(20)] {
-        for n in model.store().post(model.initial().node(), u) {
+        for n in successors(&model, model.initial().node(), u) {
             let next = model.state(StateId::of_node(n));
             assert_eq!(next.pending, vec![zero, u]);
         }
@@ -180,7 +191,7 @@ fn model_is_the_same_on_one_and_two_threads() {
             pool.install(|| model_of(&world, &d, DelayRule::Sound, segments).1)
         };
         let (a, b) = (build(1), build(2));
-        assert!(a.store().same_relation(b.store()), "{segments:?}");
+        assert!(relation(&a).same_relation(relation(&b)), "{segments:?}");
         assert_eq!((a.n_states(), a.initial()), (b.n_states(), b.initial()));
         for s in 0..a.n_states() as u32 {
             assert_eq!(a.state(StateId(s)), b.state(StateId(s)));
@@ -196,16 +207,16 @@ fn delay_aware_controller_follows_the_model_on_the_delayed_ode() {
     let d = delays(0.2, 0.2, 0.2);
     let (_, model) = model_of(&world, &d, DelayRule::Sound, SegmentRanges::PerCell);
     let spec = world.spec.as_ref().expect("spec");
-    let lifted = spec.rounded.lifted(|mask| model.lift(mask));
-    let controller =
-        Controller::synthesize(model.store(), &lifted, SynthesisKind::Sound).expect("synthesis runs");
+    let games = time_delay_games(&model);
+    let controller = Controller::synthesize_with(games.as_ref(), &spec.rounded, SynthesisKind::Sound)
+        .expect("synthesis runs");
     assert!(controller.value(0, model.initial().node()).is_some(), "the initial state wins");
     let mut plant =
         OdePlant::with_delays(world.system.dynamics(), &spec.initial_state, 0.001, &d, None).expect("plant");
     let parts = sim::Loop {
         partition: &world.partition,
         state_set: &world.state_set,
-        abstraction: model.store(),
+        system: &model,
         inputs: &world.inputs,
         controller: &controller,
         tracking: Tracking::TimeDelay(&model),
@@ -213,4 +224,53 @@ fn delay_aware_controller_follows_the_model_on_the_delayed_ode() {
     let trace = sim::run(&parts, &mut plant, &SimParams::new(0.2, 60.0)).expect("run");
     assert_eq!(trace.outcome, Outcome::Met, "{:?}", trace.events.last());
     assert!(trace.steps.iter().all(|s| s.state.is_some()));
+}
+
+/// The implicit model (the shift register the games solve level by level, nothing of the
+/// product stored) and its expansion into an explicit store (what the per-cell model built
+/// before, renumbered block-major) give the same controller on `world`: the same targets and
+/// steps-to-go in every mode, and the same chosen input at every state of every mode.
+fn implicit_and_explicit_controllers_agree(world_file: &str, every_nth_state: usize) {
+    let world = load(world_file);
+    let implicit = symbench::job::synthesize::synthesize(&world).expect("synthesis");
+    let model = implicit.built.time_delay().expect("a time-delay model");
+    let Nodes::Implicit(register) = model.nodes() else {
+        panic!("{world_file}: the per-cell model is implicit")
+    };
+    let store = register.expand();
+    assert_eq!(
+        store.n_transitions(),
+        model.stats().transitions,
+        "{world_file}: the counts are the product's"
+    );
+    let spec = world.spec.as_ref().expect("spec");
+    let games = symbench::synthesis::controller::StoreGames::of(&store, model);
+    let explicit = Controller::synthesize_with(&games, &spec.rounded, spec.synthesis).expect("synthesis");
+    let (a, b) = (&implicit.controller, &explicit);
+    assert_eq!((a.n_modes(), a.games, a.iterations), (b.n_modes(), b.games, b.iterations), "{world_file}");
+    assert_eq!(a.stages, b.stages, "{world_file}: targets and steps-to-go per mode");
+    assert!(a.stats().winning_cells > 0, "{world_file}: a controller exists");
+    for mode in 0..a.n_modes() {
+        for s in (0..model.n_states() as u32).step_by(every_nth_state) {
+            let node = CellId(s);
+            assert_eq!(
+                a.choose(model, &world.inputs, mode, node),
+                b.choose(&store, &world.inputs, mode, node),
+                "{world_file}: mode {mode}, state {s}"
+            );
+        }
+    }
+}
+
+/// The default world (r = Theta = tau, 25 inputs: 93,025 states, 25 million transitions).
+#[test]
+fn implicit_model_gives_the_explicit_controller_on_the_default_world() {
+    implicit_and_explicit_controllers_agree("arm-log-fine-time-delay.toml", 3);
+}
+
+/// Two pending inputs (628,849 states, 87 million transitions: about 1 GB explicit).
+#[test]
+#[ignore = "heavy: the explicit store of 87 million transitions (cargo test --release -- --ignored)"]
+fn implicit_model_gives_the_explicit_controller_with_two_pending_inputs() {
+    implicit_and_explicit_controllers_agree("arm-log-fine-input-delay.toml", 1);
 }

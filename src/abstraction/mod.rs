@@ -12,7 +12,9 @@ pub mod post;
 pub mod pre_lists;
 pub mod pre_index;
 pub mod store;
+pub mod system;
 pub mod export;
+pub mod shift_register;
 pub mod time_delay;
 
 pub use export::export_json;
@@ -21,3 +23,4 @@ pub use overapprox::{Overapproximation, Successors};
 pub use params::{AbstractionParams, GrowthBound, Integration, NominalStart, Overflow};
 pub use post::Post;
 pub use store::{Abstraction, AbstractionStats, MAX_PAIRS, NominalSuccessors, check_pairs};
+pub use system::TransitionSystem;

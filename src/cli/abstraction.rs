@@ -33,7 +33,7 @@ pub fn run(path: &Path, as_json: bool, export: Option<&Path>) -> Outcome {
         print_json(&value)?;
         return Ok(ExitCode::SUCCESS);
     }
-    let s = built.store().stats();
+    let s = built.stats();
     println!("world        {} ({})", world.name, soundness_label(&world));
     println!("cells        {}", cells_line(&world.partition));
     println!("inputs       {}", s.inputs);

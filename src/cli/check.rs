@@ -40,14 +40,14 @@ pub fn run(path: &Path, samples: Option<usize>, as_json: bool) -> Outcome {
         print_json(&value)?;
         return Ok(exit_code(ok));
     }
-    let store = built.store();
+    let store = built.stats();
     println!("world        {} ({})", world.name, soundness_label(&world));
     println!(
         "abstraction  {} {}, {} inputs, {} transitions",
-        store.n_cells(),
+        store.cells,
         if built.time_delay().is_some() { "states" } else { "cells" },
-        store.n_inputs(),
-        store.n_transitions()
+        store.inputs,
+        store.transitions
     );
     print_sampling(&world, &params, built.time_delay().is_some());
     match &violations {

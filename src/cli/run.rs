@@ -38,22 +38,19 @@ pub fn run(
 fn print_summary(world: &World, report: &RunReport<'_>) {
     let s = &report.synthesized;
     let trace = &report.trace;
-    let a = s.abstraction();
+    let a = s.built.stats();
     println!("world        {} ({})", world.name, soundness_label(world));
     match s.built.time_delay() {
         None => println!(
             "abstraction  {} cells, {} inputs, {} transitions, built in {:.3} s",
-            a.n_cells(),
-            a.n_inputs(),
-            a.n_transitions(),
-            a.stats().build_secs
+            a.cells, a.inputs, a.transitions, a.build_secs
         ),
         Some(m) => println!(
             "abstraction  time-delay model: {} states over {} cells, {} inputs, {} transitions, built in {:.3} s",
             m.n_states(),
             world.partition.n_cells(),
-            a.n_inputs(),
-            a.n_transitions(),
+            a.inputs,
+            a.transitions,
             m.stats().build_secs
         ),
     }

@@ -26,7 +26,7 @@ pub fn run(path: &Path, as_json: bool, export: Option<&Path>) -> Outcome {
             let fingerprint = fingerprint(&world);
             let labels =
                 ExportLabels { nodes, fingerprint: &fingerprint, sound_abstraction: world.is_sound() };
-            s.controller.export_json(out, s.abstraction(), &world.inputs, &labels)
+            s.controller.export_json(out, s.system(), &world.inputs, &labels)
         })?;
     }
     if as_json {
@@ -38,14 +38,9 @@ pub fn run(path: &Path, as_json: bool, export: Option<&Path>) -> Outcome {
         return Ok(exit_code(s.initial_winning));
     }
     let stats = s.controller.stats();
-    let a = s.abstraction();
+    let a = s.built.stats();
     println!("world        {} ({})", world.name, soundness_label(&world));
-    println!(
-        "abstraction  {} cells, {} inputs, {} transitions",
-        a.n_cells(),
-        a.n_inputs(),
-        a.n_transitions()
-    );
+    println!("abstraction  {} cells, {} inputs, {} transitions", a.cells, a.inputs, a.transitions);
     println!("synthesis    {}", controller_label(&world, &s.controller));
     println!("modes        {} (winning cells per mode {:?})", stats.modes, stats.winning_per_mode);
     println!(

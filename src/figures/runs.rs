@@ -80,7 +80,12 @@ impl ModelData {
     pub fn compute(shipped: Shipped) -> Result<Self> {
         let world = shipped.world()?;
         let built = build(&world)?;
-        let store = built.store();
+        let Some(store) = built.delay_free() else {
+            return Err(crate::Error::invalid(
+                "figures",
+                format!("{} is not a delay-free world", world.name),
+            ));
+        };
         let (mut edges, mut admissible_pairs, mut self_loop_pairs) = (Vec::new(), 0, 0);
         for cell in world.partition.cell_ids() {
             for input in store.admissible_inputs(cell) {
@@ -221,10 +226,10 @@ fn stall_words(world: &World, report: &RunReport<'_>) -> Option<String> {
     let (cell, u) = (last.cell?, last.u.first()?);
     let end = &report.trace.steps.last()?.x;
     let stage = s.controller.stages.get(last.mode)?;
-    let store = s.abstraction();
-    let inputs: Vec<InputId> = store.admissible_inputs(cell).collect();
+    let system = s.system();
+    let inputs: Vec<InputId> = system.admissible_inputs(cell).collect();
     let listing =
-        inputs.iter().filter(|i| store.post(cell, **i).iter().any(|q| stage.target[q.index()])).count();
+        inputs.iter().filter(|i| !system.all_successors(cell, **i, |q| !stage.target.contains(q))).count();
     Some(format!(
         "the plan ends in state {} applying u = {u}, at x = ({}, {}): {listing} of the {} inputs there list waypoint {} among their successors, one step to go in the plan's best case",
         paper_label(&world.partition, cell),

@@ -127,7 +127,7 @@ impl Timing {
     /// build's pre-relation seconds.
     fn measure(world: &World) -> Result<(Timing, f64)> {
         let s = synthesize(world)?;
-        let (a, synth_secs) = (s.abstraction().stats(), s.controller.stats().synth_secs);
+        let (a, synth_secs) = (s.built.stats(), s.controller.stats().synth_secs);
         let (build_secs, pre_secs) = (a.build_secs, a.pre_secs);
         drop(s);
         Ok((Timing { build_secs, synth_secs, floor_secs: floor_secs(world)? }, pre_secs))
@@ -300,7 +300,7 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures, repeat: usize
     crate::budget::reset_peak_resident();
     let s = synthesize(world)?;
     let peak_resident_bytes = crate::budget::peak_resident_bytes();
-    let a = s.abstraction().stats().clone();
+    let a = s.built.stats();
     let synthesis = s.controller.stats();
     let target = world_spec(world)?.rounded.targets.first();
     let winning_cells_outside_target = world

@@ -148,10 +148,7 @@ fn winning_share(world: &World, built: &Built<'_>, value: &Values) -> f64 {
     let mut winning = vec![false; partition.n_cells()];
     for (node, v) in value.iter().enumerate() {
         if v.is_some() {
-            let cell = match built.time_delay() {
-                None => node,
-                Some(m) => m.newest(crate::abstraction::time_delay::state::StateId(node as u32)).index(),
-            };
+            let cell = built.system().cell_of(crate::space::grid::CellId(node as u32)).index();
             winning[cell] = true;
         }
     }
@@ -182,7 +179,7 @@ fn row(variant: &Variant, world: &World, params: &CompareParams) -> Result<Compa
     };
     let report = run_named(world, params.plant, &recording, Some(&variant.name))?;
     let s = &report.synthesized;
-    let store = s.abstraction().stats();
+    let store = s.built.stats();
     // An interrupted check's partial count would read as a result: it is left out.
     let check_violations = match (params.check && !crate::interrupt::requested(), &s.built.model) {
         (false, _) => None,

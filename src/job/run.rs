@@ -136,7 +136,7 @@ pub fn run_with<'w>(world: &'w World, options: &RunOptions<'_>) -> Result<RunRep
     let parts = Loop {
         partition: &world.partition,
         state_set: &world.state_set,
-        abstraction: synthesized.abstraction(),
+        system: synthesized.system(),
         inputs: &world.inputs,
         controller: &synthesized.controller,
         tracking: synthesized.built.tracking(),
@@ -155,7 +155,8 @@ pub fn run_with<'w>(world: &'w World, options: &RunOptions<'_>) -> Result<RunRep
                 world_name: &world.name,
                 state_set: &world.state_set,
                 over: &synthesized.built.over,
-                abstraction: synthesized.abstraction(),
+                system: synthesized.system(),
+                transitions: synthesized.built.stats().transitions,
                 controller: &synthesized.controller,
                 sound_abstraction: world.is_sound(),
                 time_delay: synthesized.built.time_delay(),

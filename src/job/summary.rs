@@ -3,7 +3,7 @@
 
 use serde_json::{Value, json};
 
-use crate::abstraction::Abstraction;
+use crate::abstraction::AbstractionStats;
 use crate::abstraction::time_delay::TimeDelayModel;
 use crate::check::CheckReport;
 use crate::check::time_delay::DelayCheckReport;
@@ -18,7 +18,7 @@ use crate::world::World;
 /// (over cells, or over the time-delay model's states), and for a time-delay model its own
 /// figures under `time_delay`.
 pub fn abstraction(world: &World, built: &Built<'_>) -> Value {
-    let mut value = store(world, built.store());
+    let mut value = store(world, &built.stats());
     value["sound"] = json!(world.is_sound());
     value["integration"] = json!(world.abstraction.integration.name());
     value["model"] = json!(if built.time_delay().is_some() { "time-delay" } else { "delay-free" });
@@ -55,8 +55,7 @@ fn time_delay(world: &World, model: &TimeDelayModel) -> Value {
 }
 
 /// The figures of a transition store.
-fn store(world: &World, abstraction: &Abstraction) -> Value {
-    let s = abstraction.stats();
+fn store(world: &World, s: &AbstractionStats) -> Value {
     let p = &world.abstraction;
     json!({
         "world": world.name,

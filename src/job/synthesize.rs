@@ -4,12 +4,15 @@
 //! (never more than it does).
 
 use crate::abstraction::time_delay::{InitialCondition, TimeDelayModel};
-use crate::abstraction::{Abstraction, Integration, NominalSuccessors, Overapproximation};
+use crate::abstraction::{
+    Abstraction, AbstractionStats, Integration, NominalSuccessors, Overapproximation, TransitionSystem,
+};
 use crate::error::{Error, Result};
 use crate::plant::PlantKind;
 use crate::sim::Tracking;
 use crate::space::grid::CellId;
 use crate::synthesis::controller::{Controller, SynthesisKind};
+use crate::synthesis::shift_games::time_delay_games;
 use crate::world::{World, WorldSpec};
 
 /// The transition system a controller is synthesized on.
@@ -29,11 +32,28 @@ pub struct Built<'w> {
 }
 
 impl Built<'_> {
-    /// The transition store the games run on.
-    pub fn store(&self) -> &Abstraction {
+    /// The transition system the controller reads (the store's cells, or the time-delay
+    /// model's states).
+    pub fn system(&self) -> &dyn TransitionSystem {
         match &self.model {
-            SymbolicModel::DelayFree(a) => a,
-            SymbolicModel::TimeDelay(m) => m.store(),
+            SymbolicModel::DelayFree(a) => a.as_ref(),
+            SymbolicModel::TimeDelay(m) => m.as_ref(),
+        }
+    }
+
+    /// The delay-free store, if that is what was built.
+    pub fn delay_free(&self) -> Option<&Abstraction> {
+        match &self.model {
+            SymbolicModel::DelayFree(a) => Some(a),
+            SymbolicModel::TimeDelay(_) => None,
+        }
+    }
+
+    /// The relation's figures (over cells, or over the time-delay model's states).
+    pub fn stats(&self) -> AbstractionStats {
+        match &self.model {
+            SymbolicModel::DelayFree(a) => a.stats().clone(),
+            SymbolicModel::TimeDelay(m) => m.relation_stats(),
         }
     }
 
@@ -125,9 +145,9 @@ pub struct Synthesized<'w> {
 }
 
 impl Synthesized<'_> {
-    /// The transition store.
-    pub fn abstraction(&self) -> &Abstraction {
-        self.built.store()
+    /// The transition system the controller reads.
+    pub fn system(&self) -> &dyn TransitionSystem {
+        self.built.system()
     }
 
     /// The steps-to-go of the initial state in the first mode.
@@ -150,10 +170,10 @@ pub fn world_spec(world: &World) -> Result<&WorldSpec> {
 pub fn synthesize(world: &World) -> Result<Synthesized<'_>> {
     let spec = world_spec(world)?;
     let built = build(world)?;
-    let controller = match built.time_delay() {
-        None => Controller::synthesize(built.store(), &spec.rounded, spec.synthesis)?,
-        Some(m) => {
-            Controller::synthesize(built.store(), &spec.rounded.lifted(|mask| m.lift(mask)), spec.synthesis)?
+    let controller = match &built.model {
+        SymbolicModel::DelayFree(a) => Controller::synthesize(a, &spec.rounded, spec.synthesis)?,
+        SymbolicModel::TimeDelay(m) => {
+            Controller::synthesize_with(time_delay_games(m).as_ref(), &spec.rounded, spec.synthesis)?
         }
     };
     let initial_cell = world.partition.cell_of(&spec.initial_state);
@@ -186,7 +206,7 @@ pub fn load_controller(world: &World, built: &Built<'_>, file: &std::path::Path)
     let text = std::fs::read_to_string(file).map_err(|e| {
         Error::invalid(file.display().to_string(), format!("cannot read the controller: {e}"))
     })?;
-    Controller::import_json(&text, &fingerprint(world), built.store().n_cells()).map_err(|e| match e {
+    Controller::import_json(&text, &fingerprint(world), built.system().n_nodes()).map_err(|e| match e {
         Error::InvalidParameter { message, .. } => {
             Error::invalid(file.display().to_string(), format!("the controller {message}"))
         }

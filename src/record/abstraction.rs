@@ -30,15 +30,15 @@ pub(super) fn log(
 
 /// The whole transition graph, without self-loops, as one static batch of arrows.
 fn log_graph(rec: &RecordingStream, input: &RecordingInput<'_>, notes: &mut Vec<String>) -> Logged<usize> {
-    let (partition, abstraction) = (input.over.partition(), input.abstraction);
+    let (partition, system) = (input.over.partition(), input.system);
     if input.time_delay.is_some() {
         notes.push("the transition graph of a time-delay model relates states (cells with history levels and pending inputs), not cells; the successors of the current state are shown at every step".into());
         return Ok(0);
     }
-    if !input.draws_cells() || abstraction.n_transitions() > MAX_TRANSITIONS_DRAWN {
+    let n_transitions = input.transitions;
+    if !input.draws_cells() || n_transitions > MAX_TRANSITIONS_DRAWN {
         notes.push(format!(
-            "the static transition graph is drawn only up to {MAX_TRANSITIONS_DRAWN} transitions (this abstraction has {}); the successors of the current cell are shown at every step",
-            abstraction.n_transitions()
+            "the static transition graph is drawn only up to {MAX_TRANSITIONS_DRAWN} transitions (this abstraction has {n_transitions}); the successors of the current cell are shown at every step"
         ));
         return Ok(0);
     }
@@ -46,9 +46,8 @@ fn log_graph(rec: &RecordingStream, input: &RecordingInput<'_>, notes: &mut Vec<
     for cell in partition.cell_ids() {
         let from = p2(&partition.cell(cell).q);
         // One arrow per successor, whichever inputs list it.
-        let mut succs: Vec<CellId> = (0..abstraction.n_inputs() as u32)
-            .flat_map(|u| abstraction.post(cell, InputId(u)).iter())
-            .collect();
+        let mut succs: Vec<CellId> =
+            (0..system.n_inputs() as u32).flat_map(|u| system.successors(cell, InputId(u))).collect();
         succs.sort_unstable();
         succs.dedup();
         for s in succs.into_iter().filter(|s| *s != cell) {

@@ -42,7 +42,9 @@ pub(super) fn log(rec: &RecordingStream, input: &RecordingInput<'_>) -> Logged {
         .stages
         .iter()
         // A mask as values (members 0), so that it projects onto cells like a value does.
-        .map(|s| input.cell_values(&Values::Winning(s.target.clone())).iter().map(Option::is_some).collect())
+        .map(|s| {
+            input.cell_values(&Values::WinningSet(s.target.clone())).iter().map(Option::is_some).collect()
+        })
         .collect();
     log_waypoints(rec, input.controller, &targets, &cells, thin)?;
     log_no_controller(rec, &values, &cells, thin)?;

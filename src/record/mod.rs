@@ -38,7 +38,7 @@ use physics::PhysicsRow;
 
 use crate::abstraction::time_delay::TimeDelayModel;
 use crate::abstraction::time_delay::state::StateId;
-use crate::abstraction::{Abstraction, InputId, Overapproximation};
+use crate::abstraction::{InputId, Overapproximation, TransitionSystem};
 use crate::error::{Error, Result};
 use crate::math::BoxN;
 use crate::output::temporary_path;
@@ -66,7 +66,9 @@ pub struct RecordingInput<'a> {
     pub over: &'a Overapproximation<'a>,
     /// The transition store the controller was synthesized on (over cells, or over the states
     /// of `time_delay`).
-    pub abstraction: &'a Abstraction,
+    pub system: &'a dyn TransitionSystem,
+    /// Its number of transitions.
+    pub transitions: usize,
     /// The time-delay model, when the controller was synthesized on one.
     pub time_delay: Option<&'a TimeDelayModel>,
     /// The controller.
@@ -174,9 +176,9 @@ impl RecordingInput<'_> {
         node: crate::space::grid::CellId,
         input: InputId,
     ) -> Vec<crate::space::grid::CellId> {
-        let post = self.abstraction.post(node, input);
-        let Some(model) = self.time_delay else { return post.to_vec() };
-        let mut cells: Vec<_> = post.iter().map(|n| model.newest(StateId::of_node(n))).collect();
+        let post = self.system.successors(node, input);
+        let Some(model) = self.time_delay else { return post };
+        let mut cells: Vec<_> = post.iter().map(|n| model.newest(StateId::of_node(*n))).collect();
         cells.sort_unstable();
         cells.dedup();
         cells

@@ -10,7 +10,7 @@ pub use trace::{Event, EventKind, Limits, Outcome, Step, Trace};
 
 use crate::abstraction::time_delay::TimeDelayModel;
 use crate::abstraction::time_delay::state::StateId;
-use crate::abstraction::{Abstraction, InputId, InputSet};
+use crate::abstraction::{InputId, InputSet, TransitionSystem};
 use crate::error::{Error, Result};
 use crate::math::BoxN;
 use crate::plant::{Plant, PlantSample};
@@ -66,8 +66,8 @@ pub struct Loop<'a> {
     pub partition: &'a Partition,
     /// The state set X.
     pub state_set: &'a BoxN,
-    /// The transition store the controller was synthesized on (cells, or time-delay states).
-    pub abstraction: &'a Abstraction,
+    /// The transition system the controller was synthesized on (cells, or time-delay states).
+    pub system: &'a dyn TransitionSystem,
     /// The input alphabet.
     pub inputs: &'a InputSet,
     /// The controller.
@@ -235,7 +235,7 @@ impl Runner<'_, '_> {
         }
         let controller = self.parts.controller;
         step.steps_to_go = controller.value(self.mode, node);
-        let Some((input, _)) = controller.choose(self.parts.abstraction, self.parts.inputs, self.mode, node)
+        let Some((input, _)) = controller.choose(self.parts.system, self.parts.inputs, self.mode, node)
         else {
             return stop(self, step, EventKind::LeftWinningDomain, Outcome::LeftWinningDomain);
         };

@@ -3,15 +3,16 @@
 //! controller, one per mode, chained as a backward sequence of reach games); a plan follows an
 //! existential shortest path and guarantees nothing. Sees only cell and input ids.
 
+use std::sync::Arc;
 use std::time::Instant;
 
+use crate::abstraction::system::TransitionSystem;
 use crate::abstraction::{Abstraction, InputId, InputSet};
+use crate::bits::NodeSet;
 use crate::error::{Error, Result};
 use crate::space::grid::CellId;
-use crate::synthesis::games::{
-    best_case, plan_distance, reach, safe_inputs_where, safety_outside, worst_case,
-};
-use crate::synthesis::spec::{AbstractSpec, CellMask, count};
+use crate::synthesis::games::{plan_distance, reach, safety_outside};
+use crate::synthesis::spec::{AbstractSpec, CellMask};
 
 /// How the controller was obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -34,74 +35,118 @@ impl SynthesisKind {
     }
 }
 
-/// One mode of the controller: the target that completes it and the steps-to-go of every cell.
+/// One mode of the controller: the target that completes it and the steps-to-go of every node.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stage {
     /// The waypoint's label.
     pub label: String,
-    /// Cells that complete the stage: inside the waypoint, and winning for the next stage.
-    pub target: CellMask,
+    /// Nodes that complete the stage: inside the waypoint, and winning for the next stage.
+    pub target: NodeSet,
     /// Worst-case (sound) or shortest existential (plan) steps to the target; `None` outside the
-    /// stage's domain. For safety: `Some(0)` on the winning set.
-    pub value: Values,
+    /// stage's domain. For safety: `Some(0)` on the winning set. Stages whose games are the same
+    /// share one (the paper's sequence visits S1 eight times in a cycle).
+    pub value: Arc<Values>,
 }
 
 impl Stage {
-    /// The cells with a value.
+    /// The nodes with a value.
     pub fn domain_size(&self) -> usize {
         self.value.iter().filter(|v| v.is_some()).count()
     }
 }
 
-/// The steps-to-go of every cell, `None` where a stage has no controller: a `u32` per cell
-/// (`u32::MAX` stands for `None`; a value never exceeds the number of cells), or for a safety
-/// controller its winning set itself (value 0 on it). Half or an eighth of a `Vec<Option<u32>>`,
-/// which for DC-DC's 639,200 cells took as long to fill as the safety game to solve.
+/// The steps-to-go of every node, `None` where a stage has no controller: the narrowest unsigned
+/// integer per node that holds the values (its largest value stands for `None`; a value never
+/// exceeds the number of nodes), or for a safety controller its winning set itself (value 0 on
+/// it). A time-delay model of 10^8 states keeps a byte per state and game; for DC-DC's 639,200
+/// cells a `Vec<Option<u32>>` took as long to fill as the safety game to solve.
 #[derive(Debug, Clone)]
 pub enum Values {
-    /// A value per cell, `u32::MAX` for none.
+    /// A value per node, `u32::MAX` for none.
     Steps(Vec<u32>),
+    /// A value per node, `u16::MAX` for none.
+    Steps16(Vec<u16>),
+    /// A value per node, `u8::MAX` for none.
+    Steps8(Vec<u8>),
     /// Value 0 on the members, none elsewhere.
     Winning(CellMask),
+    /// Value 0 on the members, none elsewhere, as bits.
+    WinningSet(NodeSet),
 }
 
 impl Values {
     const NONE: u32 = u32::MAX;
 
-    /// The value of a cell.
+    /// The value of a node.
     #[inline]
-    pub fn get(&self, cell: usize) -> Option<u32> {
+    pub fn get(&self, node: usize) -> Option<u32> {
         match self {
-            Values::Steps(steps) => Some(steps[cell]).filter(|v| *v != Values::NONE),
-            Values::Winning(mask) => mask[cell].then_some(0),
+            Values::Steps(steps) => Some(steps[node]).filter(|v| *v != Values::NONE),
+            Values::Steps16(steps) => Some(steps[node]).filter(|v| *v != u16::MAX).map(u32::from),
+            Values::Steps8(steps) => Some(steps[node]).filter(|v| *v != u8::MAX).map(u32::from),
+            Values::Winning(mask) => mask[node].then_some(0),
+            Values::WinningSet(set) => set.contains(node).then_some(0),
         }
     }
 
-    /// The number of cells.
+    /// Values of 16 bits (`u16::MAX` for none) in the narrowest representation: a byte per node
+    /// when every value is below 255.
+    pub fn narrowest(steps: Vec<u16>) -> Values {
+        let largest = steps.iter().copied().filter(|v| *v != u16::MAX).max().unwrap_or(0);
+        if largest < u16::from(u8::MAX) {
+            Values::Steps8(steps.into_iter().map(|v| if v == u16::MAX { u8::MAX } else { v as u8 }).collect())
+        } else {
+            Values::Steps16(steps)
+        }
+    }
+
+    /// The number of nodes.
     pub fn len(&self) -> usize {
         match self {
             Values::Steps(steps) => steps.len(),
+            Values::Steps16(steps) => steps.len(),
+            Values::Steps8(steps) => steps.len(),
             Values::Winning(mask) => mask.len(),
+            Values::WinningSet(set) => set.len(),
         }
     }
 
-    /// Whether there are no cells.
+    /// Whether there are no nodes.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
-    /// The values, cell by cell.
+    /// The values, node by node.
     pub fn iter(&self) -> impl Iterator<Item = Option<u32>> + '_ {
         (0..self.len()).map(|c| self.get(c))
     }
 
-    /// The values as options, cell by cell.
+    /// The values as options, node by node.
     pub fn to_vec(&self) -> Vec<Option<u32>> {
         self.iter().collect()
     }
+
+    /// The nodes with a value.
+    pub fn domain(&self) -> NodeSet {
+        match self {
+            Values::WinningSet(set) => set.clone(),
+            _ => NodeSet::from_fn(self.len(), |c| self.get(c).is_some()),
+        }
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        match self {
+            Values::Steps(steps) => steps.len() * 4,
+            Values::Steps16(steps) => steps.len() * 2,
+            Values::Steps8(steps) => steps.len(),
+            Values::Winning(mask) => mask.len(),
+            Values::WinningSet(set) => set.len().div_ceil(8),
+        }
+    }
 }
 
-/// Equal when every cell has the same value, whatever the representation.
+/// Equal when every node has the same value, whatever the representation.
 impl PartialEq for Values {
     fn eq(&self, other: &Values) -> bool {
         self.len() == other.len() && self.iter().eq(other.iter())
@@ -112,6 +157,67 @@ impl From<Vec<Option<u32>>> for Values {
     fn from(values: Vec<Option<u32>>) -> Self {
         debug_assert!(!values.contains(&Some(Values::NONE)), "a value of u32::MAX steps");
         Values::Steps(values.into_iter().map(|v| v.unwrap_or(Values::NONE)).collect())
+    }
+}
+
+/// The games a controller is synthesized with, on one representation of a model: the worklist
+/// games on an explicit store ([`StoreGames`]), or the level-by-level games of the implicit
+/// time-delay model ([`crate::synthesis::shift_games`]). Targets are sets of nodes; the avoided
+/// set is the specification's, over cells (a node is avoided when its cell is).
+pub trait Games {
+    /// The model the games run on.
+    fn system(&self) -> &dyn TransitionSystem;
+    /// SCOTS's Algorithm 2: worst-case steps-to-go to `target`.
+    fn reach(&self, target: &NodeSet, avoid: &[bool]) -> Result<Values>;
+    /// The existential distance of the paper-like plan.
+    fn plan(&self, target: &NodeSet, avoid: &[bool]) -> Result<Values>;
+    /// SCOTS's Algorithm 1: the nodes some input keeps outside `avoid` forever.
+    fn safety(&self, avoid: &[bool]) -> Result<Values>;
+}
+
+/// The worklist games of [`crate::synthesis::games`] on an explicit store whose nodes stand for
+/// the cells `system.cell_of` says (the delay-free store: the cells themselves).
+pub struct StoreGames<'a> {
+    store: &'a Abstraction,
+    system: &'a dyn TransitionSystem,
+    /// Whether nodes are cells, so that the avoided cells need no lifting.
+    nodes_are_cells: bool,
+}
+
+impl<'a> StoreGames<'a> {
+    /// The games of the delay-free store, whose nodes are cells.
+    pub fn delay_free(store: &'a Abstraction) -> Self {
+        StoreGames { store, system: store, nodes_are_cells: true }
+    }
+
+    /// The games of a store whose node `k` is `system`'s node `k`.
+    pub fn of(store: &'a Abstraction, system: &'a dyn TransitionSystem) -> Self {
+        StoreGames { store, system, nodes_are_cells: false }
+    }
+
+    fn avoided_nodes<'m>(&self, avoid: &'m [bool]) -> std::borrow::Cow<'m, [bool]> {
+        match self.nodes_are_cells {
+            true => std::borrow::Cow::Borrowed(avoid),
+            false => std::borrow::Cow::Owned(self.system.lift(avoid).to_mask()),
+        }
+    }
+}
+
+impl Games for StoreGames<'_> {
+    fn system(&self) -> &dyn TransitionSystem {
+        self.system
+    }
+
+    fn reach(&self, target: &NodeSet, avoid: &[bool]) -> Result<Values> {
+        reach(self.store, &target.to_mask(), &self.avoided_nodes(avoid)).map(Values::from)
+    }
+
+    fn plan(&self, target: &NodeSet, avoid: &[bool]) -> Result<Values> {
+        plan_distance(self.store, &target.to_mask(), &self.avoided_nodes(avoid)).map(Values::from)
+    }
+
+    fn safety(&self, avoid: &[bool]) -> Result<Values> {
+        safety_outside(self.store, &self.avoided_nodes(avoid)).map(Values::Winning)
     }
 }
 
@@ -136,27 +242,28 @@ pub struct Controller {
 
 /// The games of a synthesis by their targets: a reach game (Algorithm 2, or the plan's distance)
 /// is a function of its target and the fixed avoid set, so stages with equal targets (the
-/// paper's sequence visits S1 four times in a cycle) take one solution. Keeps the targets of the
-/// current and the previous iteration of the repeat fixed point, at most two per stage.
+/// paper's sequence visits S1 four times in a cycle) take one solution, shared. Keeps the targets
+/// of the current and the previous iteration of the repeat fixed point, at most two per stage.
 #[derive(Default)]
 struct SolvedGames {
-    previous: Vec<(CellMask, Values)>,
-    current: Vec<(CellMask, Values)>,
+    previous: Vec<(NodeSet, Arc<Values>)>,
+    current: Vec<(NodeSet, Arc<Values>)>,
 }
 
 impl SolvedGames {
     /// The values of the game with `target`: a stored solution, or `solve()`, stored.
-    fn value_of(&mut self, target: &CellMask, solve: impl FnOnce() -> Result<Values>) -> Result<Values> {
-        let stored =
-            |games: &[(CellMask, Values)]| games.iter().find(|(t, _)| t == target).map(|(_, v)| v.clone());
+    fn value_of(&mut self, target: &NodeSet, solve: impl FnOnce() -> Result<Values>) -> Result<Arc<Values>> {
+        let stored = |games: &[(NodeSet, Arc<Values>)]| {
+            games.iter().find(|(t, _)| t == target).map(|(_, v)| Arc::clone(v))
+        };
         if let Some(value) = stored(&self.current) {
             return Ok(value);
         }
         let value = match stored(&self.previous) {
             Some(value) => value,
-            None => solve()?,
+            None => Arc::new(solve()?),
         };
-        self.current.push((target.clone(), value.clone()));
+        self.current.push((target.clone(), Arc::clone(&value)));
         Ok(value)
     }
 
@@ -166,25 +273,23 @@ impl SolvedGames {
     }
 }
 
-/// Where a repeating sequence may start a new cycle in the first stage: cells of its domain off its
-/// waypoint, and cells on the waypoint with an input whose successors all (sound) or some (plan)
-/// lie in its domain, because the next visit takes at least one step.
-fn restart_set(abstraction: &Abstraction, first: &Stage, kind: SynthesisKind) -> CellMask {
-    let domain: CellMask = first.value.iter().map(|v| v.is_some()).collect();
-    (0..abstraction.n_cells())
-        .map(|c| {
-            let cell = CellId(c as u32);
-            domain[c]
-                && (!first.target[c]
-                    || abstraction.admissible_inputs(cell).any(|u| {
-                        let post = abstraction.post(cell, u);
-                        match kind {
-                            SynthesisKind::Sound => post.iter().all(|s| domain[s.index()]),
-                            SynthesisKind::Plan => post.iter().any(|s| domain[s.index()]),
-                        }
-                    }))
-        })
-        .collect()
+/// Where a repeating sequence may start a new cycle in the first stage: nodes of its domain off
+/// its waypoint, and nodes on the waypoint with an input whose successors all (sound) or some
+/// (plan) lie in its domain, because the next visit takes at least one step.
+fn restart_set(system: &dyn TransitionSystem, first: &Stage, kind: SynthesisKind) -> NodeSet {
+    let domain = first.value.domain();
+    let mut restart = domain.clone();
+    for node in first.target.iter().filter(|n| domain.contains(*n)) {
+        let cell = CellId(node as u32);
+        let can_restart = system.admissible_inputs(cell).any(|u| match kind {
+            SynthesisKind::Sound => system.all_successors(cell, u, |s| domain.contains(s)),
+            SynthesisKind::Plan => system.best_case(cell, u, |s| domain.contains(s).then_some(0)).is_some(),
+        });
+        if !can_restart {
+            restart.remove(node);
+        }
+    }
+    restart
 }
 
 /// The synthesis's figures.
@@ -220,12 +325,23 @@ impl Controller {
         spec: &AbstractSpec,
         kind: SynthesisKind,
     ) -> Result<Controller> {
+        Controller::synthesize_with(&StoreGames::delay_free(abstraction), spec, kind)
+    }
+
+    /// [`Controller::synthesize`] with the given games, whose nodes need not be cells: the
+    /// specification's cell sets are lifted onto the nodes ([`TransitionSystem::lift`]).
+    pub fn synthesize_with(
+        games: &dyn Games,
+        spec: &AbstractSpec,
+        kind: SynthesisKind,
+    ) -> Result<Controller> {
         let start = Instant::now();
-        let n_cells = abstraction.n_cells();
+        let system = games.system();
+        let n_nodes = system.n_nodes();
         if spec.safety {
-            let winning = safety_outside(abstraction, &spec.avoid)?;
+            let winning = games.safety(&spec.avoid)?;
             let stage =
-                Stage { label: "safe".into(), target: vec![false; n_cells], value: Values::Winning(winning) };
+                Stage { label: "safe".into(), target: NodeSet::new(n_nodes), value: Arc::new(winning) };
             return Ok(Controller {
                 kind: SynthesisKind::Sound,
                 safety: true,
@@ -236,30 +352,31 @@ impl Controller {
                 synth_secs: start.elapsed().as_secs_f64(),
             });
         }
-        let solve = |target: &[bool]| match kind {
-            SynthesisKind::Sound => reach(abstraction, target, &spec.avoid),
-            SynthesisKind::Plan => plan_distance(abstraction, target, &spec.avoid),
+        let solve = |target: &NodeSet| match kind {
+            SynthesisKind::Sound => games.reach(target, &spec.avoid),
+            SynthesisKind::Plan => games.plan(target, &spec.avoid),
         };
+        let lifted: Vec<NodeSet> = spec.targets.iter().map(|t| system.lift(t)).collect();
         // Backward chain: stage k reaches T_k ∩ dom(stage k+1). With `repeat`, the last stage must
         // end where the next cycle can start: in dom(stage 0) off its waypoint, or on the waypoint
         // with an input that stays in dom(stage 0), since a new visit takes at least one step.
         // Iterate until that set stops shrinking (a greatest fixed point; all steps are monotone).
-        let mut first_domain: CellMask = vec![true; n_cells];
-        let (mut iterations, mut games) = (0, 0);
+        let mut first_domain = NodeSet::full(n_nodes);
+        let (mut iterations, mut games_solved) = (0, 0);
         let mut solved = SolvedGames::default();
         let stages = loop {
             iterations += 1;
             let mut stages: Vec<Stage> = Vec::with_capacity(spec.targets.len());
-            let mut after: CellMask = if spec.repeat { first_domain.clone() } else { vec![true; n_cells] };
+            let mut after = if spec.repeat { first_domain.clone() } else { NodeSet::full(n_nodes) };
             let task = crate::progress::Task::new("synthesis: reach games", spec.targets.len() as u64);
-            for (target, label) in spec.targets.iter().zip(&spec.labels).rev() {
+            for (target, label) in lifted.iter().zip(&spec.labels).rev() {
                 task.advance(1);
-                let effective: CellMask = target.iter().zip(&after).map(|(t, a)| *t && *a).collect();
+                let effective = target.and(&after);
                 let value = solved.value_of(&effective, || {
-                    games += 1;
-                    solve(&effective).map(Values::from)
+                    games_solved += 1;
+                    solve(&effective)
                 })?;
-                after = value.iter().map(|v| v.is_some()).collect();
+                after = value.domain();
                 stages.push(Stage { label: label.clone(), target: effective, value });
             }
             solved.keep_last_iteration();
@@ -267,7 +384,7 @@ impl Controller {
             if !spec.repeat {
                 break stages;
             }
-            let domain = restart_set(abstraction, &stages[0], kind);
+            let domain = restart_set(system, &stages[0], kind);
             if domain == first_domain {
                 break stages;
             }
@@ -279,7 +396,7 @@ impl Controller {
             repeat: spec.repeat,
             stages,
             iterations,
-            games,
+            games: games_solved,
             synth_secs: start.elapsed().as_secs_f64(),
         })
     }
@@ -298,7 +415,7 @@ impl Controller {
 
     /// Whether the cell completes the mode's waypoint.
     pub fn completes(&self, mode: usize, cell: CellId) -> bool {
-        self.stages.get(mode).is_some_and(|s| s.target[cell.index()])
+        self.stages.get(mode).is_some_and(|s| s.target.contains(cell.index()))
     }
 
     /// The inputs the controller allows at a cell in a mode, with the steps-to-go each leads to
@@ -306,7 +423,7 @@ impl Controller {
     /// ascending by input. For safety: the safe inputs, with value 0.
     pub fn allowed_inputs(
         &self,
-        abstraction: &Abstraction,
+        system: &dyn TransitionSystem,
         mode: usize,
         cell: CellId,
     ) -> Vec<(InputId, u32)> {
@@ -319,17 +436,21 @@ impl Controller {
         if self.safety {
             // The winning set read off the values (building a mask here made an export of every
             // cell quadratic: hours on the DC-DC's 639,200 cells).
-            let winning = |s: CellId| stage.value.get(s.index()).is_some();
-            return safe_inputs_where(abstraction, cell, winning).map(|u| (u, 0)).collect();
+            let winning = |s: usize| stage.value.get(s).is_some();
+            return system
+                .admissible_inputs(cell)
+                .filter(|u| system.all_successors(cell, *u, winning))
+                .map(|u| (u, 0))
+                .collect();
         }
         // On the waypoint itself (value 0: only right after a repeating sequence wrapped round)
         // the next visit must take at least one step: any input that stays in the mode's domain.
-        abstraction
+        system
             .admissible_inputs(cell)
             .filter_map(|u| {
                 let v = match self.kind {
-                    SynthesisKind::Sound => worst_case(abstraction, |c| stage.value.get(c), cell, u)?,
-                    SynthesisKind::Plan => best_case(abstraction, |c| stage.value.get(c), cell, u)?,
+                    SynthesisKind::Sound => system.worst_case(cell, u, |c| stage.value.get(c))?,
+                    SynthesisKind::Plan => system.best_case(cell, u, |c| stage.value.get(c))?,
                 };
                 (v < here || here == 0).then_some((u, v + 1))
             })
@@ -345,7 +466,7 @@ impl Controller {
     /// reading the abstraction's most likely edge would; then the closest worst successor.
     pub fn choose(
         &self,
-        abstraction: &Abstraction,
+        system: &dyn TransitionSystem,
         inputs: &InputSet,
         mode: usize,
         cell: CellId,
@@ -355,14 +476,12 @@ impl Controller {
             SynthesisKind::Sound => (0, 0),
             SynthesisKind::Plan => {
                 let value = &self.stages[mode].value;
-                let nominal = abstraction
-                    .nominal_successor(cell, u)
-                    .and_then(|s| value.get(s.index()))
-                    .unwrap_or(u32::MAX);
-                (nominal, worst_case(abstraction, |c| value.get(c), cell, u).unwrap_or(u32::MAX))
+                let nominal =
+                    system.nominal_successor(cell, u).and_then(|s| value.get(s.index())).unwrap_or(u32::MAX);
+                (nominal, system.worst_case(cell, u, |c| value.get(c)).unwrap_or(u32::MAX))
             }
         };
-        self.allowed_inputs(abstraction, mode, cell).into_iter().min_by(|a, b| {
+        self.allowed_inputs(system, mode, cell).into_iter().min_by(|a, b| {
             a.1.cmp(&b.1)
                 .then(plan_spread(a.0).cmp(&plan_spread(b.0)))
                 .then(magnitude(a.0).total_cmp(&magnitude(b.0)))
@@ -378,7 +497,7 @@ impl Controller {
             winning_cells: self.stages.first().map_or(0, Stage::domain_size),
             modes: self.n_modes(),
             winning_per_mode: self.stages.iter().map(Stage::domain_size).collect(),
-            target_cells_per_mode: self.stages.iter().map(|s| count(&s.target)).collect(),
+            target_cells_per_mode: self.stages.iter().map(|s| s.target.count()).collect(),
             iterations: self.iterations,
             games: self.games,
             synth_secs: self.synth_secs,
@@ -392,17 +511,17 @@ impl Controller {
     pub fn export_json(
         &self,
         out: &mut dyn std::io::Write,
-        abstraction: &Abstraction,
+        system: &dyn TransitionSystem,
         inputs: &InputSet,
         labels: &ExportLabels<'_>,
     ) -> std::io::Result<()> {
-        crate::output::seal(out, |out| self.write_document(out, abstraction, inputs, labels))
+        crate::output::seal(out, |out| self.write_document(out, system, inputs, labels))
     }
 
     fn write_document(
         &self,
         out: &mut dyn std::io::Write,
-        abstraction: &Abstraction,
+        system: &dyn TransitionSystem,
         inputs: &InputSet,
         labels: &ExportLabels<'_>,
     ) -> std::io::Result<()> {
@@ -428,17 +547,17 @@ impl Controller {
                 serde_json::to_string(&stage.label)?
             )?;
             let mut first = true;
-            for cell in (0..abstraction.n_cells() as u32).map(CellId) {
+            for cell in (0..system.n_nodes() as u32).map(CellId) {
                 let Some(value) = stage.value.get(cell.index()) else { continue };
                 write!(
                     out,
                     "{}{{\"cell\":{},\"steps_to_go\":{value},\"target\":{},\"inputs\":[",
                     if first { "" } else { "," },
                     cell.0,
-                    stage.target[cell.index()]
+                    stage.target.contains(cell.index())
                 )?;
                 first = false;
-                for (k, (u, v)) in self.allowed_inputs(abstraction, mode, cell).into_iter().enumerate() {
+                for (k, (u, v)) in self.allowed_inputs(system, mode, cell).into_iter().enumerate() {
                     let sep = if k > 0 { "," } else { "" };
                     write!(
                         out,
@@ -538,7 +657,7 @@ impl Controller {
 /// One mode of an export: its waypoint and every listed node's steps-to-go and target flag.
 fn import_stage(mode: ExportMode, n_nodes: usize) -> Result<Stage> {
     let mut value = vec![None; n_nodes];
-    let mut target = vec![false; n_nodes];
+    let mut target = NodeSet::new(n_nodes);
     for cell in mode.cells {
         let id = usize::try_from(cell.cell).ok().filter(|c| *c < n_nodes).ok_or_else(|| {
             Error::invalid(
@@ -553,9 +672,11 @@ fn import_stage(mode: ExportMode, n_nodes: usize) -> Result<Stage> {
             ));
         }
         value[id] = Some(cell.steps_to_go);
-        target[id] = cell.target;
+        if cell.target {
+            target.insert(id);
+        }
     }
-    Ok(Stage { label: mode.waypoint, target, value: value.into() })
+    Ok(Stage { label: mode.waypoint, target, value: Arc::new(value.into()) })
 }
 
 #[cfg(test)]
@@ -634,8 +755,12 @@ mod tests {
             let c = Controller::synthesize(&g, spec, kind).expect("not interrupted");
             for stage in &c.stages {
                 let fresh = match kind {
-                    SynthesisKind::Sound => crate::synthesis::games::reach(&g, &stage.target, &avoid),
-                    SynthesisKind::Plan => crate::synthesis::games::plan_distance(&g, &stage.target, &avoid),
+                    SynthesisKind::Sound => {
+                        crate::synthesis::games::reach(&g, &stage.target.to_mask(), &avoid)
+                    }
+                    SynthesisKind::Plan => {
+                        crate::synthesis::games::plan_distance(&g, &stage.target.to_mask(), &avoid)
+                    }
                 };
                 assert_eq!(
                     stage.value.to_vec(),

@@ -10,14 +10,16 @@ use rayon::prelude::*;
 
 use crate::abstraction::inputs::InputId;
 use crate::abstraction::overapprox::{Overapproximation, Successors};
+use crate::abstraction::shift_register::ShiftRegister;
 use crate::abstraction::store::Abstraction;
+use crate::abstraction::system::TransitionSystem;
 use crate::abstraction::time_delay::cell_hull::{cell_hulls, global_hull};
 use crate::abstraction::time_delay::levels::{LevelLattice, LevelTable};
 use crate::abstraction::time_delay::params::{DelayRule, SegmentRanges, TimeDelayParams};
 use crate::abstraction::time_delay::rule::{PaperRule, SoundRule, StepResult};
 use crate::abstraction::time_delay::state::{KeyMap, StateCodec, StateId, StateView};
 use crate::abstraction::time_delay::{
-    CachedStep, InitialCondition, TimeDelayModel, TimeDelayStats, appended_entry, step_key,
+    CachedStep, InitialCondition, Nodes, TimeDelayModel, TimeDelayStats, appended_entry, step_key,
 };
 use crate::error::{Error, Result};
 use crate::math::Rk4;
@@ -41,6 +43,10 @@ pub(super) const BYTES_PER_STEP: u64 = 160;
 /// post and pre entries.
 pub(super) const BYTES_PER_PAIR: u64 = 8 + 8 + 8;
 pub(super) const BYTES_PER_TRANSITION: u64 = 8;
+/// Per state of the implicit model, at the synthesis's peak: the 16-bit values of the game being
+/// solved, its frontier (a 32-bit id, for the states of one level at a time: at most all of
+/// them), and a byte for each of the games kept (up to six for the paper's sequence).
+pub(super) const BYTES_PER_IMPLICIT_STATE: u64 = 2 + 4 + 6;
 
 pub(super) enum Rule<'a> {
     Sound(SoundRule<'a>),
@@ -83,8 +89,8 @@ impl TimeDelayModel {
         let dense = params.rule == DelayRule::Sound
             && (params.segments != SegmentRanges::PerState || params.steps.n_segments == 0);
         if dense {
-            let initial_state = super::dense::build_dense(&mut builder, &initial_view)?;
-            return Ok(builder.finish(initial_state, start.elapsed().as_secs_f64()));
+            let (register, initial_state) = super::dense::build_dense(&mut builder, &initial_view)?;
+            return Ok(builder.finish_implicit(register, initial_state, start.elapsed().as_secs_f64()));
         }
         builder.intern(&initial_view)?;
         // The reachable states are not known in advance: the task counts them as it goes.
@@ -416,45 +422,100 @@ impl<'a> Builder<'a> {
     pub(super) fn finish(self, initial: StateId, build_secs: f64) -> TimeDelayModel {
         let n_states = self.keys.len();
         let n_inputs = self.over.inputs().n_inputs();
-        let n_cells = self.over.partition().n_cells();
         let store = Abstraction::from_post_lists(n_states, n_inputs, self.post_ptr, self.post, self.nominal);
-        let steps = self.params.steps;
-        let state_bound =
-            (n_cells as f64).powi(steps.n_knots() as i32) * (n_inputs as f64).powi(steps.n_pending as i32);
         let index_bytes = n_states * (size_of::<u128>() + 48);
-        let stats = TimeDelayStats {
-            states: n_states,
-            state_bound_knots: state_bound,
-            inputs: n_inputs,
-            transitions: store.n_transitions(),
-            admissible_pairs: store.stats().admissible_pairs,
-            self_loops: store.stats().self_loops,
-            steps_computed: self.steps.len(),
-            levels: self.levels.len(),
-            build_secs,
-            threads: rayon::current_num_threads(),
-            states_per_sec: n_states as f64 / build_secs.max(1e-12),
-            store_bytes: store.stats().store_bytes,
-            bytes_per_state: (store.stats().store_bytes + index_bytes) as f64 / n_states.max(1) as f64,
-            estimated_peak_bytes: self.keys.len() as u64 * BYTES_PER_STATE
-                + self.steps.len() as u64 * BYTES_PER_STEP
-                + (n_states * n_inputs) as u64 * BYTES_PER_PAIR
-                + store.n_transitions() as u64 * BYTES_PER_TRANSITION,
-        };
+        let counts = (store.n_transitions(), store.stats().admissible_pairs, store.stats().self_loops);
+        let store_bytes = store.stats().store_bytes;
+        let estimated_peak_bytes = n_states as u64 * BYTES_PER_STATE
+            + self.steps.len() as u64 * BYTES_PER_STEP
+            + (n_states * n_inputs) as u64 * BYTES_PER_PAIR
+            + store.n_transitions() as u64 * BYTES_PER_TRANSITION;
+        let sizes = Sizes { n_states, counts, store_bytes, index_bytes, estimated_peak_bytes };
+        let stats = stats(self.over, self.params, self.steps.len(), self.levels.len(), build_secs, sizes);
         TimeDelayModel {
             rule: self.params.rule,
-            steps,
+            steps: self.params.steps,
             lattice: self.lattice,
             codec: self.codec,
             step_codec: self.step_codec,
-            keys: self.keys,
-            index: self.index,
             levels: self.levels,
             steps_cache: self.steps,
             cell_levels: self.cell_levels,
             initial,
-            store,
+            nodes: Nodes::Explicit { keys: self.keys, index: self.index, store },
             stats,
         }
+    }
+
+    /// The model held as a shift register ([`Nodes::Implicit`]).
+    pub(super) fn finish_implicit(
+        self,
+        register: ShiftRegister,
+        initial: StateId,
+        build_secs: f64,
+    ) -> TimeDelayModel {
+        let n_states = register.n_nodes();
+        let store_bytes = register.bytes();
+        let estimated_peak_bytes = n_states as u64 * BYTES_PER_IMPLICIT_STATE
+            + self.steps.len() as u64 * BYTES_PER_STEP
+            + store_bytes as u64;
+        let sizes =
+            Sizes { n_states, counts: register.counts(), store_bytes, index_bytes: 0, estimated_peak_bytes };
+        let stats = stats(self.over, self.params, self.steps.len(), self.levels.len(), build_secs, sizes);
+        TimeDelayModel {
+            rule: self.params.rule,
+            steps: self.params.steps,
+            lattice: self.lattice,
+            codec: self.codec,
+            step_codec: self.step_codec,
+            levels: self.levels,
+            steps_cache: self.steps,
+            cell_levels: self.cell_levels,
+            initial,
+            nodes: Nodes::Implicit(register),
+            stats,
+        }
+    }
+}
+
+/// What a finished model measures of itself.
+struct Sizes {
+    n_states: usize,
+    /// Transitions, admissible pairs, self-loops.
+    counts: (usize, usize, usize),
+    store_bytes: usize,
+    index_bytes: usize,
+    estimated_peak_bytes: u64,
+}
+
+fn stats(
+    over: &Overapproximation<'_>,
+    params: &TimeDelayParams,
+    steps_computed: usize,
+    levels: usize,
+    build_secs: f64,
+    sizes: Sizes,
+) -> TimeDelayStats {
+    let n_inputs = over.inputs().n_inputs();
+    let n_cells = over.partition().n_cells();
+    let steps = params.steps;
+    let state_bound =
+        (n_cells as f64).powi(steps.n_knots() as i32) * (n_inputs as f64).powi(steps.n_pending as i32);
+    let (transitions, admissible_pairs, self_loops) = sizes.counts;
+    TimeDelayStats {
+        states: sizes.n_states,
+        state_bound_knots: state_bound,
+        inputs: n_inputs,
+        transitions,
+        admissible_pairs,
+        self_loops,
+        steps_computed,
+        levels,
+        build_secs,
+        threads: rayon::current_num_threads(),
+        states_per_sec: sizes.n_states as f64 / build_secs.max(1e-12),
+        store_bytes: sizes.store_bytes,
+        bytes_per_state: (sizes.store_bytes + sizes.index_bytes) as f64 / sizes.n_states.max(1) as f64,
+        estimated_peak_bytes: sizes.estimated_peak_bytes,
     }
 }

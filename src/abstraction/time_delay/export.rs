@@ -7,6 +7,7 @@ use std::io::Write;
 
 use crate::abstraction::export::{system_json, write_cells_and_inputs};
 use crate::abstraction::overapprox::Overapproximation;
+use crate::abstraction::system::TransitionSystem;
 use crate::abstraction::time_delay::TimeDelayModel;
 use crate::abstraction::time_delay::params::DelayRule;
 use crate::abstraction::time_delay::state::StateId;
@@ -19,7 +20,7 @@ pub const MAX_EXPORT_TRANSITIONS: usize = 10_000_000;
 
 /// Fails if the model is too large to export.
 pub fn check_exportable(model: &TimeDelayModel) -> Result<()> {
-    let n = model.store().n_transitions();
+    let n = model.stats().transitions;
     if n > MAX_EXPORT_TRANSITIONS {
         return Err(Error::TooLarge {
             what: "the transitions of the time-delay model to export".into(),
@@ -132,15 +133,15 @@ fn write_transitions(
     for s in 0..model.n_states() {
         let node = StateId(s as u32).node();
         for input in over.inputs().input_ids() {
-            let succ = model.store().post(node, input);
-            if succ.is_empty() {
+            let mut ids: Vec<u32> = Vec::new();
+            model.for_each_successor(node, input, &mut |c| ids.push(c.0));
+            if ids.is_empty() {
                 continue;
             }
             if !first {
                 writeln!(out, ",")?;
             }
             first = false;
-            let ids: Vec<u32> = succ.iter().map(|c| c.0).collect();
             write!(out, "    [{s}, {}, {}]", input.0, json(&ids))?;
         }
     }

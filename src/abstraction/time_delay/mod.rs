@@ -34,7 +34,10 @@ mod dense;
 pub mod export;
 
 use crate::abstraction::inputs::InputId;
-use crate::abstraction::store::Abstraction;
+use crate::abstraction::shift_register::ShiftRegister;
+use crate::abstraction::store::{Abstraction, AbstractionStats};
+use crate::abstraction::system::TransitionSystem;
+use crate::bits::NodeSet;
 use crate::math::BoxN;
 use crate::model::delays::InitialHistory;
 use crate::space::grid::{CellId, Partition};
@@ -101,8 +104,38 @@ pub struct TimeDelayStats {
     pub estimated_peak_bytes: u64,
 }
 
-/// The reachable part of the time-delay model, with its transition store (whose node `k` is
-/// state `k`, so the games of `synthesis` run on it unchanged).
+/// How a time-delay model holds its states and transitions.
+#[derive(Debug, Clone)]
+pub enum Nodes {
+    /// The reachable states, hash-consed by packed key, and their transitions in a store whose
+    /// node `k` is state `k` (per-state levels, the paper's rule).
+    Explicit {
+        /// Packed key per state.
+        keys: Vec<u128>,
+        /// State id per packed key.
+        index: KeyMap<u32>,
+        /// The transitions.
+        store: Abstraction,
+    },
+    /// Every state `(cell; pending inputs)`, computed from the delay-free relation of (cell,
+    /// applied inputs) and never stored (per-cell or global levels, or Theta = 0; THEORY.md
+    /// 9.11 (a)).
+    Implicit(ShiftRegister),
+}
+
+impl Nodes {
+    /// `"explicit"` or `"implicit"`, for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Nodes::Explicit { .. } => "explicit",
+            Nodes::Implicit(_) => "implicit",
+        }
+    }
+}
+
+/// The time-delay model: its states, either the part reachable from the initial state with an
+/// explicit transition store (whose node `k` is state `k`, so the games of `synthesis` run on it
+/// unchanged) or all of them as an implicit shift register ([`Nodes`]).
 #[derive(Debug, Clone)]
 pub struct TimeDelayModel {
     rule: DelayRule,
@@ -110,14 +143,12 @@ pub struct TimeDelayModel {
     lattice: LevelLattice,
     codec: StateCodec,
     step_codec: StateCodec,
-    keys: Vec<u128>,
-    index: KeyMap<u32>,
     levels: LevelTable,
     steps_cache: KeyMap<CachedStep>,
     /// Per cell, the level id of its hull `W(c)` ([`PerCell`](params::SegmentRanges::PerCell)).
     cell_levels: Option<Vec<u32>>,
     initial: StateId,
-    store: Abstraction,
+    nodes: Nodes,
     stats: TimeDelayStats,
 }
 
@@ -151,14 +182,25 @@ fn appended_entry(
 }
 
 impl TimeDelayModel {
-    /// The transition relation over states.
-    pub fn store(&self) -> &Abstraction {
-        &self.store
+    /// How the states and transitions are held.
+    pub fn nodes(&self) -> &Nodes {
+        &self.nodes
+    }
+
+    /// The explicit transition store, if the model has one.
+    pub fn explicit_store(&self) -> Option<&Abstraction> {
+        match &self.nodes {
+            Nodes::Explicit { store, .. } => Some(store),
+            Nodes::Implicit(_) => None,
+        }
     }
 
     /// Number of states.
     pub fn n_states(&self) -> usize {
-        self.keys.len()
+        match &self.nodes {
+            Nodes::Explicit { keys, .. } => keys.len(),
+            Nodes::Implicit(register) => register.n_nodes(),
+        }
     }
 
     /// The initial state.
@@ -168,12 +210,22 @@ impl TimeDelayModel {
 
     /// A state, unpacked.
     pub fn state(&self, id: StateId) -> StateView {
-        self.codec.unpack(self.keys[id.index()])
+        match &self.nodes {
+            Nodes::Explicit { keys, .. } => self.codec.unpack(keys[id.index()]),
+            Nodes::Implicit(register) => {
+                let newest = register.cell_of(id.node());
+                let older = self.cell_levels.as_ref().map(|l| l[newest.index()]).into_iter().collect();
+                StateView { newest, older, pending: register.pending(id.node()) }
+            }
+        }
     }
 
     /// The cell of a state's newest knot.
     pub fn newest(&self, id: StateId) -> CellId {
-        self.state(id).newest
+        match &self.nodes {
+            Nodes::Explicit { .. } => self.state(id).newest,
+            Nodes::Implicit(register) => register.cell_of(id.node()),
+        }
     }
 
     /// The transition rule.
@@ -207,6 +259,25 @@ impl TimeDelayModel {
         &self.stats
     }
 
+    /// The figures of the transition relation over states, in the form of a store's (for an
+    /// implicit model, counted from its delay-free relation: nothing of it is stored).
+    pub fn relation_stats(&self) -> AbstractionStats {
+        let s = &self.stats;
+        let pre_secs = self.explicit_store().map_or(0.0, |store| store.stats().pre_secs);
+        AbstractionStats {
+            cells: s.states,
+            inputs: s.inputs,
+            transitions: s.transitions,
+            admissible_pairs: s.admissible_pairs,
+            self_loops: s.self_loops,
+            build_secs: s.build_secs,
+            pre_secs,
+            threads: s.threads,
+            pairs_per_sec: (s.states * s.inputs) as f64 / s.build_secs.max(1e-12),
+            store_bytes: s.store_bytes,
+        }
+    }
+
     /// The period computed for a state under a chosen input (its box, tube and new level).
     pub fn step(&self, state: StateId, input: InputId) -> Option<&CachedStep> {
         let key = step_key(self.rule, &self.step_codec, &self.state(state), input);
@@ -216,12 +287,18 @@ impl TimeDelayModel {
     /// The state the controller moves to after choosing `input` at `state` and measuring `cell`
     /// at the next sampling instant: `None` when that is not a listed successor.
     pub fn successor(&self, state: StateId, input: InputId, cell: CellId) -> Option<StateId> {
+        let (keys_index, store) = match &self.nodes {
+            Nodes::Implicit(register) => {
+                return register.successor(state.node(), input, cell).map(StateId::of_node);
+            }
+            Nodes::Explicit { index, store, .. } => (index, store),
+        };
         let view = self.state(state);
         let step = self.step(state, input)?;
         let new_entry = appended_entry(self.rule, self.cell_levels.as_deref(), &view, step, cell);
         let key = self.codec.pack(&view.shifted(cell, new_entry, input));
-        let id = StateId(*self.index.get(&key)?);
-        self.store.post(state.node(), input).contains(id.node()).then_some(id)
+        let id = StateId(*keys_index.get(&key)?);
+        store.post(state.node(), input).contains(id.node()).then_some(id)
     }
 
     /// The range of `x_j` that a successor landing in `cell` keeps for its newest history
@@ -233,11 +310,6 @@ impl TimeDelayModel {
                 .map(|level| self.level_interval(level)),
             DelayRule::PaperLiteral { .. } => None,
         }
-    }
-
-    /// A mask over cells lifted to states: a state is in it when its newest cell is.
-    pub fn lift(&self, cells: &[bool]) -> Vec<bool> {
-        (0..self.n_states()).map(|s| cells[self.newest(StateId(s as u32)).index()]).collect()
     }
 
     /// The knots a state stands for, oldest first, each as the box it implies: the newest is
@@ -279,5 +351,49 @@ impl TimeDelayModel {
         let mut entries: Vec<(u128, &CachedStep)> = self.steps_cache.iter().map(|(k, v)| (*k, v)).collect();
         entries.sort_unstable_by_key(|(k, _)| *k);
         entries.into_iter().map(|(k, v)| (self.step_codec.unpack(k), v)).collect()
+    }
+}
+
+impl TransitionSystem for TimeDelayModel {
+    fn n_nodes(&self) -> usize {
+        self.n_states()
+    }
+
+    fn n_inputs(&self) -> usize {
+        self.stats.inputs
+    }
+
+    fn cell_of(&self, node: CellId) -> CellId {
+        self.newest(StateId::of_node(node))
+    }
+
+    fn is_admissible(&self, node: CellId, input: InputId) -> bool {
+        match &self.nodes {
+            Nodes::Explicit { store, .. } => store.is_admissible(node, input),
+            Nodes::Implicit(register) => register.is_admissible(node, input),
+        }
+    }
+
+    fn for_each_successor(&self, node: CellId, input: InputId, f: &mut dyn FnMut(CellId)) {
+        match &self.nodes {
+            Nodes::Explicit { store, .. } => store.post(node, input).iter().for_each(f),
+            Nodes::Implicit(register) => register.for_each_successor(node, input, f),
+        }
+    }
+
+    fn nominal_successor(&self, node: CellId, input: InputId) -> Option<CellId> {
+        match &self.nodes {
+            Nodes::Explicit { store, .. } => store.nominal_successor(node, input),
+            Nodes::Implicit(register) => register.nominal_successor(node, input),
+        }
+    }
+
+    fn lift(&self, cells: &[bool]) -> NodeSet {
+        match &self.nodes {
+            Nodes::Explicit { keys, .. } => {
+                NodeSet::from_fn(keys.len(), |s| cells[self.codec.unpack(keys[s]).newest.index()])
+            }
+            Nodes::Implicit(register) => register.lift(cells),
+        }
     }
 }
