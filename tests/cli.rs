@@ -845,13 +845,32 @@ fn delay_aware_controller_meets_what_the_delay_free_one_fails() {
     let name = "arm-log-fine-input-delay.toml";
     let free = write_world(
         "free.toml",
-        &variant(name, "delay_model = \"sound\"\ndelay_segments = \"per-cell\"", ""),
+        &variant(name, "delay_model = \"sound\"\ndelay_segments = \"per-cell\"", "delay_model = \"none\""),
     );
     let out = symbench(&["run", arg(&free), "--plant", "ode", "--json"]);
     let j = json_of(&out);
     assert_eq!(out.status.code(), Some(1));
     assert_eq!(j["simulation"]["outcome"], "left_state_set");
     assert_eq!(j["simulation"]["guarantee_on_plant"], "none");
+    assert_eq!(
+        (j["abstraction"]["model"].as_str(), j["abstraction"]["delays_modelled"].as_bool()),
+        (Some("delay-free"), Some(false))
+    );
+    // Without delay_model (or delay_segments) the delays select the sound time-delay model,
+    // per cell: the same model and controller as the world's.
+    let default = write_world(
+        "default.toml",
+        &variant(name, "delay_model = \"sound\"\ndelay_segments = \"per-cell\"", ""),
+    );
+    let out = symbench(&["abstract", arg(&default), "--json"]);
+    let j = json_of(&out);
+    assert_eq!(
+        (j["model"].as_str(), j["delays_modelled"].as_bool()),
+        (Some("time-delay"), Some(true)),
+        "{j}"
+    );
+    assert_eq!(j["time_delay"]["segments"], "per-cell");
+    assert_eq!(j["time_delay"]["states"], 628_849);
     let robust = write_world(
         "robust.toml",
         &variant(name, "delay_segments = \"per-cell\"", "delay_segments = \"global\""),
@@ -872,13 +891,27 @@ fn bad_delay_parameters_get_clear_errors() {
     let base = "arm-log-fine-time-delay.toml";
     let cases: Vec<(&str, String, &str)> = vec![
         (
-            "Theta not a multiple",
-            variant(base, "state_delay_secs = 0.2", "state_delay_secs = 0.3"),
+            "Theta below one period",
+            variant(base, "state_delay_secs = 0.2", "state_delay_secs = 0.15"),
             "delays.state_delay_secs",
         ),
         (
-            "r not a multiple",
-            variant(base, "input_delay_secs = 0.2", "input_delay_secs = 0.05"),
+            "r not a multiple, per state",
+            variant(base, "input_delay_secs = 0.2", "input_delay_secs = 0.05")
+                .replace("delay_segments = \"per-cell\"", "delay_segments = \"per-state\""),
+            "delays.input_delay_secs",
+        ),
+        (
+            "predictor with r not a multiple",
+            variant(base, "input_delay_secs = 0.2", "input_delay_secs = 0.3").replace(
+                "delay_segments = \"per-cell\"",
+                "delay_segments = \"per-cell\"\ndelay_controller = \"predictor\"",
+            ),
+            "abstraction.delay_controller",
+        ),
+        (
+            "r past the limit",
+            variant(base, "input_delay_secs = 0.2", "input_delay_secs = 1.8"),
             "delays.input_delay_secs",
         ),
         (
@@ -887,14 +920,15 @@ fn bad_delay_parameters_get_clear_errors() {
             "delays.input_delay_secs",
         ),
         (
-            "per-cell with two segments",
-            variant(base, "state_delay_secs = 0.2", "state_delay_secs = 0.4"),
-            "abstraction.delay_segments",
+            "Theta not a multiple, per state",
+            variant(base, "state_delay_secs = 0.2", "state_delay_secs = 0.3")
+                .replace("delay_segments = \"per-cell\"", "delay_segments = \"per-state\""),
+            "delays.state_delay_secs",
         ),
         ("unknown rule", variant(base, "delay_model = \"sound\"", "delay_model = \"exact\""), "paper"),
         (
             "segments without a model",
-            variant(base, "delay_model = \"sound\"\n", ""),
+            variant(base, "delay_model = \"sound\"\n", "delay_model = \"none\"\n"),
             "abstraction.delay_segments",
         ),
         (

@@ -194,9 +194,12 @@ fn delayed_world_is_an_experiment_with_an_outcome() {
 /// says when, from which cell and under which input.
 #[test]
 fn diverging_plant_stops_with_the_diverged_outcome() {
+    // The delay-free abstraction by name: the delays are the plant's experiment.
     let text = format!(
         "{}\n[delays]\ndelayed_gain = 50.0\nstate_delay_secs = 0.001\n",
-        std::fs::read_to_string(world("arm-uniform-fine.toml")).expect("world")
+        std::fs::read_to_string(world("arm-uniform-fine.toml"))
+            .expect("world")
+            .replace("[abstraction]\n", "[abstraction]\ndelay_model = \"none\"\n")
     );
     let path = write_world("diverging.toml", &text);
     for plant in ["rapier", "ode"] {

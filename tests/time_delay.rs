@@ -4,7 +4,9 @@
 
 mod common;
 
-use symbench::abstraction::time_delay::params::{DelayRule, DelaySteps, SegmentRanges, TimeDelayParams};
+use symbench::abstraction::time_delay::params::{
+    DelayController, DelayRule, DelaySteps, SegmentRanges, TimeDelayParams,
+};
 use symbench::abstraction::time_delay::rule::DelayedDynamics;
 use symbench::abstraction::time_delay::state::StateId;
 use symbench::abstraction::time_delay::{InitialCondition, Nodes, TimeDelayModel};
@@ -33,12 +35,18 @@ fn model_of(
     rule: DelayRule,
     segments: SegmentRanges,
 ) -> (DelaySteps, TimeDelayModel) {
-    let steps = DelaySteps::new(delays, world.abstraction.tau_secs, 2).expect("whole periods");
+    let steps = DelaySteps::new(delays, world.abstraction.tau_secs, 2).expect("valid delays");
     let dynamics = DelayedDynamics::new(world.system.dynamics(), &steps);
     let over =
         Overapproximation::new(&world.partition, &dynamics, &world.inputs, &world.abstraction).expect("over");
-    let params =
-        TimeDelayParams { rule, steps, segments, level_step: 0.1, max_bytes: symbench::budget::bytes() };
+    let params = TimeDelayParams {
+        rule,
+        steps,
+        segments,
+        level_step: 0.1,
+        controller: DelayController::Exact,
+        max_bytes: symbench::budget::bytes(),
+    };
     let x0 = world.spec.as_ref().map_or_else(|| vec![-0.48, 0.0], |s| s.initial_state.clone());
     let initial = InitialCondition { x0: &x0, history: &delays.initial_history, initial_input: &[0.0] };
     (steps, TimeDelayModel::build(&over, &params, &initial).expect("model"))
@@ -140,26 +148,69 @@ fn pending_inputs_are_a_fifo() {
 }
 
 /// The sound rule survives sampled histories on the paper's grid, for an input delay, a state
-/// delay of one and of two periods, per state and per cell.
+/// delay of one and of two periods, per state and per cell, and for delays that are not whole
+/// periods (THEORY.md 9.11 (c)): r = 1.5 tau and Theta = 1.5 tau, r = 0.25 tau with Theta = 0,
+/// r = 2.5 tau with Theta = 1.25 tau, and Theta = 2 tau per cell (lags 0 and 1).
 #[test]
 fn checker_finds_no_violation_in_the_sound_model() {
     let world = load("paper-delay-free.toml");
+    // Windows of two inputs make 625 periods per cell with the 25 inputs: 5 inputs keep them 25.
+    let mut coarse = world.clone();
+    let axis = symbench::space::quantize::Quantizer::uniform(1.0)
+        .and_then(|q| q.axis(-2.5, 2.5, symbench::space::quantize::CellSet::LevelsInX))
+        .expect("axis");
+    coarse.inputs = symbench::abstraction::InputSet::product(&[axis]).expect("inputs");
+    assert_eq!(coarse.inputs.n_inputs(), 5);
     let params = CheckParams { random_per_cell: 4, ..world.check.clone() };
-    for (d, segments) in [
-        (delays(0.2, 0.2, 0.5), SegmentRanges::PerState),
-        (delays(0.4, 0.0, 0.5), SegmentRanges::PerState),
-        (delays(0.2, 0.2, 0.5), SegmentRanges::PerCell),
-        (delays(0.0, 0.2, -0.5), SegmentRanges::PerState),
+    for (world, d, segments) in [
+        (&world, delays(0.2, 0.2, 0.5), SegmentRanges::PerState),
+        (&world, delays(0.4, 0.0, 0.5), SegmentRanges::PerState),
+        (&world, delays(0.2, 0.2, 0.5), SegmentRanges::PerCell),
+        (&world, delays(0.0, 0.2, -0.5), SegmentRanges::PerState),
+        (&world, delays(0.4, 0.2, 0.5), SegmentRanges::PerCell),
+        (&coarse, delays(0.3, 0.3, 0.5), SegmentRanges::PerCell),
+        (&coarse, delays(0.0, 0.05, 0.5), SegmentRanges::PerCell),
+        (&coarse, delays(0.25, 0.5, 0.5), SegmentRanges::PerCell),
+        (&coarse, delays(0.3, 0.1, 0.5), SegmentRanges::Global),
     ] {
         let steps = DelaySteps::new(&d, world.abstraction.tau_secs, 2).expect("steps");
         let dynamics = DelayedDynamics::new(world.system.dynamics(), &steps);
         let over = Overapproximation::new(&world.partition, &dynamics, &world.inputs, &world.abstraction)
             .expect("over");
-        let (_, model) = model_of(&world, &d, DelayRule::Sound, segments);
+        let (_, model) = model_of(world, &d, DelayRule::Sound, segments);
         let report = check_time_delay(&over, &model, &params).expect("check");
         assert!(report.steps_checked > 0);
         assert_eq!(report.violations, 0, "{d:?} {segments:?}: {:?}", report.counterexamples.first());
     }
+}
+
+/// An input delay that is not a whole number of periods: the state carries the whole periods
+/// plus one pending input, the period applies two of them (switching at the fraction), and the
+/// boxes differ from those of the whole periods on either side whenever the two inputs differ.
+#[test]
+fn fractional_input_delay_switches_the_input_inside_the_period() {
+    let world = load("paper-delay-free.toml");
+    let (steps, model) = model_of(&world, &delays(0.2, 0.3, 0.2), DelayRule::Sound, SegmentRanges::PerCell);
+    assert_eq!((steps.n_pending, steps.window()), (2, 2));
+    let zero = world.inputs.nearest(&[0.0]).expect("u = 0");
+    assert_eq!(model.state(model.initial()).pending, vec![zero, zero]);
+    let (_, whole) = model_of(&world, &delays(0.2, 0.2, 0.2), DelayRule::Sound, SegmentRanges::PerCell);
+    let n_inputs = world.inputs.n_inputs();
+    let pick = |m: &TimeDelayModel, cell: u32, pending: &[InputId]| {
+        let state = (0..m.n_states() as u32)
+            .map(StateId)
+            .find(|s| m.newest(*s) == CellId(cell) && m.state(*s).pending == pending)
+            .expect("state");
+        m.step(state, InputId(0)).expect("computed").reach.clone()
+    };
+    let (lo, hi) = (InputId(0), InputId(n_inputs as u32 - 1));
+    // (p1, p2) = (lo, hi): lo on the first half, hi on the second.
+    let mixed = pick(&model, 12, &[lo, hi]);
+    assert_eq!(model.applied_window(StateId(0), InputId(0)).len(), 2);
+    let all_lo = pick(&whole, 12, &[lo]);
+    let all_hi = pick(&whole, 12, &[hi]);
+    let centre = |b: &symbench::math::BoxN| b.centre()[1];
+    assert!(centre(&all_lo) < centre(&mixed) && centre(&mixed) < centre(&all_hi), "{mixed:?}");
 }
 
 /// Eq. (17) as printed: theta2 = 0 on unrefined knot cells makes each box a point, and the

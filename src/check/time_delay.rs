@@ -201,6 +201,7 @@ fn check_step(
         for history in histories(over, model, key, x, &mut rng) {
             out.simulations += 1;
             let (y, segment) = integrate(over, model, key, x, &history, params.substeps, rk4);
+            let history = &history[0];
             let related = related_cells(partition, &y);
             let missing: Vec<CellId> =
                 related.iter().copied().filter(|s| listed.binary_search(s).is_err()).collect();
@@ -235,25 +236,33 @@ fn check_step(
     Some(out)
 }
 
-/// The histories of the oldest segment to try from start point `x`: the shapes within the
-/// level (sound rule), the line between sampled knots of the two oldest knot cells (the paper's
-/// rule), or one dummy without segments.
+/// The histories to try from start point `x`, each one curve per history segment the period
+/// reads (oldest first): the shapes within each segment's level, the i-th shape of every
+/// segment together (sound rule); the line between sampled knots of the two oldest knot cells
+/// (the paper's rule); or one dummy without segments.
 fn histories(
     over: &Overapproximation<'_>,
     model: &TimeDelayModel,
     key: &StateView,
     x: &[f64],
     rng: &mut SplitMix64,
-) -> Vec<History> {
+) -> Vec<Vec<History>> {
     let steps = model.steps();
     let j = steps.component;
     if steps.n_segments == 0 {
-        return vec![History { values: [0.0; 5] }];
+        return vec![vec![History { values: [0.0; 5] }]];
     }
     match model.rule() {
         DelayRule::Sound => {
-            let (lo, hi) = model.level_interval(key.older[0]);
-            History::shapes(lo, hi, rng).to_vec()
+            let per_segment: Vec<[History; HISTORIES_PER_POINT]> = key
+                .older
+                .iter()
+                .map(|level| {
+                    let (lo, hi) = model.level_interval(*level);
+                    History::shapes(lo, hi, rng)
+                })
+                .collect();
+            (0..HISTORIES_PER_POINT).map(|i| per_segment.iter().map(|shapes| shapes[i]).collect()).collect()
         }
         DelayRule::PaperLiteral { .. } => {
             // Knot values in their cells; the segment between knots 0 and 1 is the line joining
@@ -267,46 +276,57 @@ fn histories(
                 .map(|_| {
                     let a = knot(key.older[0]);
                     let b = if key.older.len() > 1 { knot(key.older[1]) } else { x[j] };
-                    History { values: std::array::from_fn(|k| a + (b - a) * k as f64 / 4.0) }
+                    vec![History { values: std::array::from_fn(|k| a + (b - a) * k as f64 / 4.0) }]
                 })
                 .collect()
         }
     }
 }
 
-/// `x(tau)` from `x` with the history on the oldest segment, by the method of steps (the delayed
-/// term reads the given history, so the period is an ODE with a known forcing), and the range of
-/// `x_j` over the period.
+/// `x(tau)` from `x` with the given histories of the segments the period reads, by the method
+/// of steps (the delayed term reads the histories, so the period is an ODE with a known
+/// forcing), and the range of `x_j` over the period. The period is integrated piece by piece
+/// ([`DelaySteps::pieces`]): the applied input switches where the input delay's fraction ends,
+/// and the delayed term moves from the older segment (read from `1 - g` of its length on) to the
+/// newer (read up to `1 - g`) where Theta's fraction `g` ends.
+///
+/// [`DelaySteps::pieces`]: crate::abstraction::time_delay::params::DelaySteps::pieces
 fn integrate(
     over: &Overapproximation<'_>,
     model: &TimeDelayModel,
     key: &StateView,
     x: &[f64],
-    history: &History,
+    history: &[History],
     substeps: usize,
     rk4: &mut Rk4,
 ) -> (Vec<f64>, (f64, f64)) {
     let steps = model.steps();
-    let j = steps.component;
+    let (j, g) = (steps.component, steps.state_fraction);
     let tau = over.params().tau_secs;
-    let u = over.inputs().input(key.pending[0]);
     let dynamics = over.dynamics();
-    let h = tau / substeps as f64;
     let mut y = x.to_vec();
     let mut range = (y[j], y[j]);
-    for k in 0..substeps {
-        rk4.step_timed(
-            |t, x, dx| {
-                dynamics.rhs(x, u, dx);
-                if steps.n_segments > 0 {
-                    dx[j] += steps.gain * history.at(t / tau);
-                }
-            },
-            k as f64 * h,
-            &mut y,
-            h,
-        );
-        range = (range.0.min(y[j]), range.1.max(y[j]));
+    for (start, end, input, lag) in steps.pieces() {
+        let u = over.inputs().input(key.pending[input.min(key.pending.len() - 1)]);
+        // The fraction of its segment the delayed term reads at period fraction `s`.
+        let shift = if g > 0.0 && lag == 0 { 1.0 - g } else { -g };
+        let curve = history.get(lag).or(history.first());
+        let n = ((substeps as f64 * (end - start)).round() as usize).max(1);
+        let h = (end - start) * tau / n as f64;
+        for k in 0..n {
+            rk4.step_timed(
+                |t, x, dx| {
+                    dynamics.rhs(x, u, dx);
+                    if let (true, Some(curve)) = (steps.n_segments > 0, curve) {
+                        dx[j] += steps.gain * curve.at(t / tau + shift);
+                    }
+                },
+                start * tau + k as f64 * h,
+                &mut y,
+                h,
+            );
+            range = (range.0.min(y[j]), range.1.max(y[j]));
+        }
     }
     (y, range)
 }

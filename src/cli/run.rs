@@ -57,13 +57,13 @@ fn print_summary(world: &World, report: &RunReport<'_>) {
     match report.controller_file.as_ref() {
         Some(file) => println!(
             "synthesis    {}, {} modes, read from {} (not re-synthesized)",
-            controller_label(world, &s.controller),
+            controller_label(world, &s.controller, s.certificate.as_ref()),
             s.controller.n_modes(),
             file.display()
         ),
         None => println!(
             "synthesis    {}, {} modes ({} games), {:.4} s",
-            controller_label(world, &s.controller),
+            controller_label(world, &s.controller, s.certificate.as_ref()),
             s.controller.n_modes(),
             s.controller.games,
             s.controller.synth_secs
@@ -91,8 +91,14 @@ fn print_end(report: &RunReport<'_>) {
     let trace = &report.trace;
     println!("outcome      {} after {} steps", trace.outcome.name(), trace.n_steps.saturating_sub(1));
     for event in &trace.events {
-        if let EventKind::Diverged { x, u, cell } = &event.kind {
-            println!("diverged     {}", EventKind::divergence_message(event.t_secs, x, u, *cell));
+        match &event.kind {
+            EventKind::Diverged { x, u, cell } => {
+                println!("diverged     {}", EventKind::divergence_message(event.t_secs, x, u, *cell));
+            }
+            EventKind::NoCommonInput { reason } => {
+                println!("predictor    at t = {} s: {reason}", event.t_secs)
+            }
+            _ => {}
         }
     }
     if trace.outcome == RunOutcome::Interrupted {

@@ -41,7 +41,7 @@ pub fn run(path: &Path, as_json: bool, export: Option<&Path>) -> Outcome {
     let a = s.built.stats();
     println!("world        {} ({})", world.name, soundness_label(&world));
     println!("abstraction  {} cells, {} inputs, {} transitions", a.cells, a.inputs, a.transitions);
-    println!("synthesis    {}", controller_label(&world, &s.controller));
+    println!("synthesis    {}", controller_label(&world, &s.controller, s.certificate.as_ref()));
     println!("modes        {} (winning cells per mode {:?})", stats.modes, stats.winning_per_mode);
     println!(
         "time         {:.4} s ({} games; stages with equal targets share one)",

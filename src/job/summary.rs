@@ -5,6 +5,7 @@ use serde_json::{Value, json};
 
 use crate::abstraction::AbstractionStats;
 use crate::abstraction::time_delay::TimeDelayModel;
+use crate::abstraction::time_delay::params::DelayController;
 use crate::check::CheckReport;
 use crate::check::time_delay::DelayCheckReport;
 use crate::error::Result;
@@ -22,6 +23,9 @@ pub fn abstraction(world: &World, built: &Built<'_>) -> Value {
     value["sound"] = json!(world.is_sound());
     value["integration"] = json!(world.abstraction.integration.name());
     value["model"] = json!(if built.time_delay().is_some() { "time-delay" } else { "delay-free" });
+    // Whether the abstraction models the world's delays: a delay-free one on a delayed plant
+    // carries no guarantee there (`delay_model = "none"`, asked for by name).
+    value["delays_modelled"] = json!(world.delays.is_delay_free() || built.time_delay().is_some());
     if let Some(model) = built.time_delay() {
         let s = model.stats();
         value["pairs_per_sec"] = json!((s.states * s.inputs) as f64 / s.build_secs.max(1e-12));
@@ -38,6 +42,7 @@ fn time_delay(world: &World, model: &TimeDelayModel) -> Value {
     let segments = world.time_delay.as_ref().map(|t| t.params.segments.name());
     json!({
         "rule": model.rule().name(),
+        "representation": model.representation(),
         "segments": segments,
         "level_step": model.lattice().step(),
         "history_segments": steps.n_segments,
@@ -136,7 +141,13 @@ pub fn synthesis(world: &World, s: &Synthesized<'_>) -> Value {
     let stats = s.controller.stats();
     json!({
         "kind": stats.kind,
-        "guaranteed": stats.guaranteed && world.is_sound(),
+        "guaranteed": stats.guaranteed && world.is_sound() && s.certificate.as_ref().is_none_or(|c| c.holds),
+        "delay_controller": world.time_delay.as_ref().map(|t| t.params.controller.name()),
+        "delay_exact_periods": world.time_delay.as_ref().and_then(|t| match t.params.controller {
+            DelayController::Predictor { exact_periods } => Some(exact_periods),
+            DelayController::Exact => None,
+        }),
+        "certificate": s.certificate,
         "winning_cells": stats.winning_cells,
         "initial_cell": s.initial_cell.map(|c| c.0),
         "initial_node": s.initial_node.map(|c| c.0),

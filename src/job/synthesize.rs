@@ -3,6 +3,8 @@
 //! every command after `abstract` shares, and the words that say what the result guarantees
 //! (never more than it does).
 
+use crate::abstraction::InputId;
+use crate::abstraction::shift_register::ShiftRegister;
 use crate::abstraction::time_delay::{InitialCondition, TimeDelayModel};
 use crate::abstraction::{
     Abstraction, AbstractionStats, Integration, NominalSuccessors, Overapproximation, TransitionSystem,
@@ -12,6 +14,7 @@ use crate::plant::PlantKind;
 use crate::sim::Tracking;
 use crate::space::grid::CellId;
 use crate::synthesis::controller::{Controller, SynthesisKind};
+use crate::synthesis::predictor::{self, Certificate};
 use crate::synthesis::shift_games::time_delay_games;
 use crate::world::{World, WorldSpec};
 
@@ -67,7 +70,18 @@ impl Built<'_> {
 
     /// How a closed loop's abstract state follows the plant.
     pub fn tracking(&self) -> Tracking<'_> {
-        self.time_delay().map_or(Tracking::Cells, Tracking::TimeDelay)
+        match self.time_delay() {
+            None => Tracking::Cells,
+            Some(m) => match m.predictor() {
+                Some((register, initial_pending)) => Tracking::Predictor { register, initial_pending },
+                None => Tracking::TimeDelay(m),
+            },
+        }
+    }
+
+    /// The predictor's inner model and initial pending inputs, if the controller predicts.
+    pub fn predictor(&self) -> Option<(&ShiftRegister, &[InputId])> {
+        self.time_delay()?.predictor()
     }
 
     /// The node of the initial state: its cell, or the time-delay model's initial state.
@@ -140,8 +154,11 @@ pub struct Synthesized<'w> {
     pub initial_cell: Option<CellId>,
     /// The initial state's node of the model.
     pub initial_node: Option<CellId>,
-    /// Whether the initial state is winning in the first mode.
+    /// Whether the initial state is winning in the first mode (for the predictor: whether it
+    /// has an input to send from the initial state).
     pub initial_winning: bool,
+    /// The predictor's certificate from the initial state, if the controller is a predictor.
+    pub certificate: Option<Certificate>,
 }
 
 impl Synthesized<'_> {
@@ -176,10 +193,29 @@ pub fn synthesize(world: &World) -> Result<Synthesized<'_>> {
             Controller::synthesize_with(time_delay_games(m).as_ref(), &spec.rounded, spec.synthesis)?
         }
     };
+    finish(world, spec, built, controller)
+}
+
+/// The synthesized world's initial state: its node, whether it wins, and for a predictor its
+/// certificate (the configurations the closed loop reaches, explored forward).
+fn finish<'w>(
+    world: &'w World,
+    spec: &WorldSpec,
+    built: Built<'w>,
+    controller: Controller,
+) -> Result<Synthesized<'w>> {
     let initial_cell = world.partition.cell_of(&spec.initial_state);
     let initial_node = built.initial_node(initial_cell);
-    let initial_winning = initial_node.is_some_and(|c| controller.value(0, c).is_some());
-    Ok(Synthesized { built, controller, initial_cell, initial_node, initial_winning })
+    let mut initial_winning = initial_node.is_some_and(|c| controller.value(0, c).is_some());
+    let mut certificate = None;
+    if let (Some((register, pending)), Some(cell)) = (built.predictor(), initial_cell) {
+        let mode = predictor::advance(&controller, 0, predictor::node(register, cell, pending)).unwrap_or(0);
+        initial_winning =
+            predictor::choose(register, &controller, &world.inputs, cell, mode, pending).is_ok();
+        let limit = predictor::MAX_CONFIGURATIONS;
+        certificate = Some(predictor::certify(register, &controller, &world.inputs, (cell, pending), limit)?);
+    }
+    Ok(Synthesized { built, controller, initial_cell, initial_node, initial_winning, certificate })
 }
 
 /// A fingerprint of what a controller depends on: the system, the partition, the inputs, the
@@ -219,10 +255,7 @@ pub fn with_controller<'w>(world: &'w World, file: &std::path::Path) -> Result<S
     let spec = world_spec(world)?;
     let built = build(world)?;
     let controller = load_controller(world, &built, file)?;
-    let initial_cell = world.partition.cell_of(&spec.initial_state);
-    let initial_node = built.initial_node(initial_cell);
-    let initial_winning = initial_node.is_some_and(|c| controller.value(0, c).is_some());
-    Ok(Synthesized { built, controller, initial_cell, initial_node, initial_winning })
+    finish(world, spec, built, controller)
 }
 
 /// Whether the world's model is sound by construction, in words, with what that rests on.
@@ -239,11 +272,30 @@ pub fn soundness_label(world: &World) -> &'static str {
 }
 
 /// What a controller is, in words that never overstate it.
-pub fn controller_label(world: &World, controller: &Controller) -> String {
+pub fn controller_label(world: &World, controller: &Controller, certificate: Option<&Certificate>) -> String {
     let model = match world.time_delay {
         None => format!("the {}'s ODE model", world.system.dynamics().name()),
         Some(_) => format!("the {}'s delay equation (21)", world.system.dynamics().name()),
     };
+    match certificate {
+        Some(c) if c.holds && world.is_sound() => {
+            return format!(
+                "PREDICTOR for the input delay, certified from the initial state ({} configurations explored; guaranteed by the feedback refinement relation for {model})",
+                c.configurations
+            );
+        }
+        Some(c) => {
+            return format!(
+                "PREDICTOR for the input delay, NOT certified from the initial state ({}; not a guarantee)",
+                if c.truncated {
+                    "the exploration stopped at its limit"
+                } else {
+                    "a reachable configuration has no common input"
+                }
+            );
+        }
+        None => {}
+    }
     match (controller.kind, world.is_sound()) {
         (SynthesisKind::Sound, true) => {
             format!("sound controller (guaranteed by the feedback refinement relation for {model})")
@@ -277,6 +329,12 @@ pub fn guarantee_on_plant(world: &World, s: &Synthesized<'_>, plant: PlantKind) 
         };
     }
     let controller = &s.controller;
+    if s.certificate.as_ref().is_some_and(|c| !c.holds) {
+        return GuaranteeOnPlant {
+            level: "none",
+            reason: "none: the predictor is not certified from the initial state (some reachable configuration has no common input, or the exploration stopped at its limit)",
+        };
+    }
     let guaranteed = controller.kind == SynthesisKind::Sound && world.is_sound();
     let covered_by_w = world.abstraction.disturbance.iter().any(|w| *w > 0.0);
     let delays_modelled = world.delays.is_delay_free() || world.time_delay.is_some();

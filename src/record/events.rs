@@ -42,6 +42,7 @@ fn describe(t_secs: f64, kind: &EventKind, controller: &Controller) -> (&'static
             "the measured cell is not a listed successor: the plant left the time-delay model's relation"
                 .to_string(),
         ),
+        EventKind::NoCommonInput { reason } => (TextLogLevel::ERROR, format!("predictor: {reason}")),
         EventKind::Diverged { x, u, cell } => {
             (TextLogLevel::ERROR, EventKind::divergence_message(t_secs, x, u, *cell))
         }

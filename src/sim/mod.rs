@@ -10,12 +10,16 @@ pub use trace::{Event, EventKind, Limits, Outcome, Step, Trace};
 
 use crate::abstraction::time_delay::TimeDelayModel;
 use crate::abstraction::time_delay::state::StateId;
+use std::collections::VecDeque;
+
+use crate::abstraction::shift_register::ShiftRegister;
 use crate::abstraction::{InputId, InputSet, TransitionSystem};
 use crate::error::{Error, Result};
 use crate::math::BoxN;
 use crate::plant::{Plant, PlantSample};
 use crate::space::grid::{CellId, Partition};
 use crate::synthesis::controller::Controller;
+use crate::synthesis::predictor;
 
 /// Parameters of a closed-loop run.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,6 +48,16 @@ pub enum Tracking<'a> {
     /// input) whose newest cell was measured; the controller knows the rest (the levels it
     /// computed and the inputs it sent).
     TimeDelay(&'a TimeDelayModel),
+    /// The predictor ([`crate::synthesis::predictor`]): the measured cell must be a successor of
+    /// the previous one under the input applied then; the loop keeps the inputs it sent, the node
+    /// is the inner model's state (the cell with the next inputs it solves exactly), and the input
+    /// it sends is the predictor's.
+    Predictor {
+        /// The inner model (its relation is that of (cell, applied input)).
+        register: &'a ShiftRegister,
+        /// The pending inputs at time 0, oldest first.
+        initial_pending: &'a [InputId],
+    },
 }
 
 impl Tracking<'_> {
@@ -51,7 +65,21 @@ impl Tracking<'_> {
     /// and the previous instant's state and input; `None` if the measurement is not a listed
     /// successor (the plant left the relation).
     fn node(&self, cell: Option<CellId>, previous: Option<(CellId, InputId)>) -> Option<CellId> {
-        let Tracking::TimeDelay(model) = self else { return cell };
+        let model = match self {
+            Tracking::Cells => return cell,
+            // `previous` holds the previous cell and the input applied over the last period; the
+            // runner makes the node (`Runner::predictor_node`).
+            Tracking::Predictor { register, .. } => {
+                let cell = cell?;
+                return match previous {
+                    None => Some(cell),
+                    Some((prev, applied)) => {
+                        register.relation().post(prev, applied).contains(cell).then_some(cell)
+                    }
+                };
+            }
+            Tracking::TimeDelay(model) => model,
+        };
         let cell = cell?;
         match previous {
             None => (model.newest(model.initial()) == cell).then(|| model.initial().node()),
@@ -95,6 +123,8 @@ struct Runner<'a, 'p> {
     /// The newest instant and physics step, kept even when thinning drops them.
     last_step: Option<Step>,
     last_sample: Option<PlantSample>,
+    /// The inputs sent and not yet applied, oldest first (the predictor's).
+    pending: VecDeque<InputId>,
 }
 
 /// k·tau rounded to the nanosecond, so that 63 · 0.2 reads 12.6 rather than 12.600000000000001.
@@ -201,7 +231,12 @@ impl Runner<'_, '_> {
             return Decision::Stop(Outcome::Diverged);
         }
         let cell = self.parts.partition.cell_of(&x);
-        let node = self.parts.tracking.node(cell, self.previous);
+        let node = self.parts.tracking.node(cell, self.previous).map(|n| match self.parts.tracking {
+            Tracking::Predictor { register, .. } => {
+                predictor::node(register, n, self.pending.make_contiguous())
+            }
+            _ => n,
+        });
         let mut step = Step {
             k,
             t_secs,
@@ -235,9 +270,32 @@ impl Runner<'_, '_> {
         }
         let controller = self.parts.controller;
         step.steps_to_go = controller.value(self.mode, node);
-        let Some((input, _)) = controller.choose(self.parts.system, self.parts.inputs, self.mode, node)
-        else {
-            return stop(self, step, EventKind::LeftWinningDomain, Outcome::LeftWinningDomain);
+        let input = match self.parts.tracking {
+            Tracking::Predictor { register, .. } => {
+                let pending: Vec<InputId> = self.pending.iter().copied().collect();
+                let measured = register.cell_of(node);
+                match predictor::choose(
+                    register,
+                    controller,
+                    self.parts.inputs,
+                    measured,
+                    self.mode,
+                    &pending,
+                ) {
+                    Ok((input, worst, _)) => {
+                        step.steps_to_go = worst.map(|w| w + pending.len() as u32);
+                        input
+                    }
+                    Err(why) => {
+                        let reason = why.describe();
+                        return stop(self, step, EventKind::NoCommonInput { reason }, Outcome::NoCommonInput);
+                    }
+                }
+            }
+            _ => match controller.choose(self.parts.system, self.parts.inputs, self.mode, node) {
+                Some((input, _)) => input,
+                None => return stop(self, step, EventKind::LeftWinningDomain, Outcome::LeftWinningDomain),
+            },
         };
         if k >= self.max_steps {
             // The horizon: record the instant without applying its input.
@@ -254,7 +312,14 @@ impl Runner<'_, '_> {
         step.u = self.parts.inputs.input(input).to_vec();
         let u = step.u.clone();
         self.push_step(step);
-        self.previous = Some((node, input));
+        // The predictor's cell moves under the input applied now, the oldest pending one.
+        self.previous = Some(match self.parts.tracking {
+            Tracking::Predictor { register, .. } => {
+                self.pending.push_back(input);
+                (register.cell_of(node), self.pending.pop_front().unwrap_or(input))
+            }
+            _ => (node, input),
+        });
         Decision::Apply(u)
     }
 }
@@ -278,6 +343,10 @@ pub fn run(parts: &Loop<'_>, plant: &mut dyn Plant, params: &SimParams) -> Resul
         limits: params.limits,
         last_step: None,
         last_sample: None,
+        pending: match parts.tracking {
+            Tracking::Predictor { initial_pending, .. } => initial_pending.iter().copied().collect(),
+            _ => VecDeque::new(),
+        },
     };
     let mut k = 0usize;
     let outcome = loop {

@@ -56,6 +56,13 @@ pub enum EventKind {
     /// The measured cell is not a successor the time-delay model lists for the previous state
     /// and input: the plant left the refinement relation (model mismatch).
     LeftAbstraction,
+    /// The predictor (THEORY.md 9.11 (b)) found no input the delay-free controller allows at
+    /// every (cell, mode) pair the plant may be in when it applies, or a pending input that may
+    /// leave the domain.
+    NoCommonInput {
+        /// Why, in words.
+        reason: String,
+    },
     /// The plant's state became non-finite or left its divergence box (far outside X): where it
     /// happened (the event's time), from which cell, under which input.
     Diverged {
@@ -107,6 +114,9 @@ pub enum Outcome {
     LeftStateSet,
     /// The plant left the time-delay model's relation.
     LeftAbstraction,
+    /// The predictor met a predicted set with no common input (an uncertified predictor's own
+    /// outcome, never a silent stop).
+    NoCommonInput,
     /// The horizon passed before the last waypoint.
     Horizon,
     /// The plant diverged (non-finite state).
@@ -124,6 +134,7 @@ impl Outcome {
             Outcome::LeftWinningDomain => "left_winning_domain",
             Outcome::LeftStateSet => "left_state_set",
             Outcome::LeftAbstraction => "left_abstraction",
+            Outcome::NoCommonInput => "no_common_input",
             Outcome::Horizon => "horizon",
             Outcome::Diverged => "diverged",
             Outcome::Interrupted => "interrupted",

@@ -133,17 +133,6 @@ impl Values {
             _ => NodeSet::from_fn(self.len(), |c| self.get(c).is_some()),
         }
     }
-
-    /// Bytes held.
-    pub fn bytes(&self) -> usize {
-        match self {
-            Values::Steps(steps) => steps.len() * 4,
-            Values::Steps16(steps) => steps.len() * 2,
-            Values::Steps8(steps) => steps.len(),
-            Values::Winning(mask) => mask.len(),
-            Values::WinningSet(set) => set.len().div_ceil(8),
-        }
-    }
 }
 
 /// Equal when every node has the same value, whatever the representation.
@@ -356,7 +345,6 @@ impl Controller {
             SynthesisKind::Sound => games.reach(target, &spec.avoid),
             SynthesisKind::Plan => games.plan(target, &spec.avoid),
         };
-        let lifted: Vec<NodeSet> = spec.targets.iter().map(|t| system.lift(t)).collect();
         // Backward chain: stage k reaches T_k ∩ dom(stage k+1). With `repeat`, the last stage must
         // end where the next cycle can start: in dom(stage 0) off its waypoint, or on the waypoint
         // with an input that stays in dom(stage 0), since a new visit takes at least one step.
@@ -369,9 +357,10 @@ impl Controller {
             let mut stages: Vec<Stage> = Vec::with_capacity(spec.targets.len());
             let mut after = if spec.repeat { first_domain.clone() } else { NodeSet::full(n_nodes) };
             let task = crate::progress::Task::new("synthesis: reach games", spec.targets.len() as u64);
-            for (target, label) in lifted.iter().zip(&spec.labels).rev() {
+            for (target, label) in spec.targets.iter().zip(&spec.labels).rev() {
                 task.advance(1);
-                let effective = target.and(&after);
+                // Lifted stage by stage: on a model of 10^8 states each set is 13 MB.
+                let effective = system.lift(target).and(&after);
                 let value = solved.value_of(&effective, || {
                     games_solved += 1;
                     solve(&effective)

@@ -21,11 +21,13 @@
 
 use rayon::prelude::*;
 
+use crate::abstraction::InputId;
 use crate::abstraction::shift_register::{Shape, ShiftRegister};
 use crate::abstraction::system::TransitionSystem;
 use crate::abstraction::time_delay::{Nodes, TimeDelayModel};
 use crate::bits::{Bits, NodeSet};
 use crate::error::{Error, Result};
+use crate::space::grid::CellId;
 use crate::synthesis::controller::{Games, StoreGames, Values};
 
 /// The stage an interrupted game names.
@@ -35,7 +37,6 @@ const STAGE: &str = "synthesis";
 struct BlockBits {
     words: Vec<u64>,
     words_per_block: usize,
-    n_cells: usize,
 }
 
 impl BlockBits {
@@ -43,7 +44,6 @@ impl BlockBits {
         BlockBits {
             words: vec![0; shape.n_blocks * shape.words_per_block],
             words_per_block: shape.words_per_block,
-            n_cells: shape.n_cells,
         }
     }
 
@@ -53,24 +53,28 @@ impl BlockBits {
     }
 
     #[inline]
-    fn index(&self, state: u32) -> (usize, u64) {
-        let (block, cell) = (state as usize / self.n_cells, state as usize % self.n_cells);
-        (block * self.words_per_block + cell / 64, 1 << (cell % 64))
+    fn contains(&self, block: usize, cell: usize) -> bool {
+        self.words[block * self.words_per_block + cell / 64] >> (cell % 64) & 1 == 1
     }
+}
 
-    #[inline]
-    fn contains(&self, state: u32) -> bool {
-        let (w, bit) = self.index(state);
-        self.words[w] & bit != 0
-    }
+/// The states of one level, block by block: `(block, the block's words)`, blocks ascending and
+/// each with a member.
+type Frontier = Vec<(usize, Vec<u64>)>;
 
-    #[inline]
-    fn insert(&mut self, state: u32) -> bool {
-        let (w, bit) = self.index(state);
-        let new = self.words[w] & bit == 0;
-        self.words[w] |= bit;
-        new
+/// A set of states (ids `block · n_cells + cell`) as a frontier.
+fn frontier_of(shape: &Shape, members: impl Iterator<Item = usize>) -> Frontier {
+    let mut frontier: Frontier = Vec::new();
+    for s in members {
+        let (block, cell) = (s / shape.n_cells, s % shape.n_cells);
+        if frontier.last().is_none_or(|(b, _)| *b != block) {
+            frontier.push((block, vec![0; shape.words_per_block]));
+        }
+        if let Some((_, words)) = frontier.last_mut() {
+            words[cell / 64] |= 1 << (cell % 64);
+        }
     }
+    frontier
 }
 
 /// A cell set as the words of one block.
@@ -89,9 +93,7 @@ fn admissible_words(model: &ShiftRegister) -> Vec<u64> {
     let mut words = vec![0u64; shape.n_windows() * shape.words_per_block];
     for c in 0..shape.n_cells {
         for a in 0..shape.n_windows() {
-            if relation
-                .is_admissible(crate::space::grid::CellId(c as u32), crate::abstraction::InputId(a as u32))
-            {
+            if relation.is_admissible(CellId(c as u32), InputId(a as u32)) {
                 words[a * shape.words_per_block + c / 64] |= 1 << (c % 64);
             }
         }
@@ -111,148 +113,189 @@ fn any_in(words: &[u32], masks: &[u64], block: &[u64]) -> bool {
     words.iter().zip(masks).any(|(w, m)| block[*w as usize] & m != 0)
 }
 
-/// The frontier's states grouped by block: `(block, cells)`, blocks ascending.
-fn groups(shape: &Shape, frontier: &[u32]) -> Vec<(usize, Vec<u32>)> {
-    let mut out: Vec<(usize, Vec<u32>)> = Vec::new();
-    for s in frontier {
-        let (block, cell) = (*s as usize / shape.n_cells, *s % shape.n_cells as u32);
-        match out.last_mut() {
-            Some((b, cells)) if *b == block => cells.push(cell),
-            _ => out.push((block, vec![cell])),
-        }
-    }
-    out
-}
-
-/// Scratch bitsets of one worker: per leading input, the union of pre masks and its words.
+/// Scratch bitsets of one worker: the union of the frontier's pre masks for one leading input
+/// (a block's words), and per leading input `a` the states of the predecessor block found at
+/// this level.
 struct Scratch {
-    union: Vec<Vec<u64>>,
-    touched: Vec<Vec<u32>>,
+    union: Vec<u64>,
+    found: Vec<u64>,
+    words_per_block: usize,
 }
 
 impl Scratch {
     fn new(shape: &Shape) -> Self {
         Scratch {
-            union: vec![vec![0; shape.words_per_block]; shape.n_inputs],
-            touched: vec![Vec::new(); shape.n_inputs],
+            union: vec![0; shape.words_per_block],
+            found: vec![0; shape.n_inputs * shape.words_per_block],
+            words_per_block: shape.words_per_block,
         }
     }
 }
 
-/// The candidates of one frontier block `b'`: for every leading input `a`, the cells `c` of
-/// the predecessor block with some frontier cell in `P(c, α)`, minus `excluded` (the block's
-/// words of the cells to skip) and the cells where `α` is inadmissible, passed with the block,
-/// the window and `c` to `visit`.
-fn for_each_candidate(
+/// What a level's test of a candidate predecessor is.
+trait CandidateTest: Sync {
+    /// Whether the state `(block, cell)`, reached from the frontier block `next_block` through
+    /// `window`, joins the level.
+    fn joins(&self, block: usize, cell: usize, window: usize, next_block: usize) -> bool;
+}
+
+/// One level of a game: the frontier's states grouped by the prefix `b' div m` they share
+/// (their predecessor blocks `(a, prefix)` belong to that group alone), each group in parallel.
+/// In a group, for every frontier block `b'` and leading input `a`, the candidates are the
+/// cells `c` of the predecessor block with a frontier cell in `P(c, α)`, minus `settled` (the
+/// states to skip), the cells where `α` is inadmissible and
+/// those found already; `test` decides. Returns the states found, block by block.
+fn level(
+    model: &ShiftRegister,
+    frontier: &Frontier,
+    admissible: &[u64],
+    settled: &BlockBits,
+    test: &impl CandidateTest,
+) -> Frontier {
+    let shape = model.shape();
+    let m = shape.n_inputs;
+    let mut groups: Vec<&[(usize, Vec<u64>)]> = Vec::new();
+    let mut rest = &frontier[..];
+    while let Some((first, _)) = rest.first() {
+        let n = rest.iter().take_while(|(b, _)| b / m == first / m).count();
+        groups.push(&rest[..n]);
+        rest = &rest[n..];
+    }
+    let found: Vec<Frontier> = groups
+        .par_iter()
+        .map_init(
+            || Scratch::new(shape),
+            |scratch, group| level_group(model, scratch, group, admissible, settled, test),
+        )
+        .collect();
+    let mut found: Frontier = found.into_iter().flatten().collect();
+    found.sort_unstable_by_key(|(block, _)| *block);
+    found
+}
+
+/// [`level`] for the frontier blocks of one prefix.
+fn level_group(
     model: &ShiftRegister,
     scratch: &mut Scratch,
-    next_block: usize,
-    cells: &[u32],
+    group: &[(usize, Vec<u64>)],
     admissible: &[u64],
-    excluded: impl Fn(usize, usize) -> u64,
-    mut visit: impl FnMut(usize, usize, usize),
-) {
+    settled: &BlockBits,
+    test: &impl CandidateTest,
+) -> Frontier {
     let shape = model.shape();
-    let wpb = shape.words_per_block;
-    let leads: Vec<(usize, usize)> = (0..shape.n_inputs).map(|a| shape.predecessor(next_block, a)).collect();
-    for c in cells {
-        for (a, (_, window)) in leads.iter().enumerate() {
-            let (words, masks) = model.pre_masks(*c as usize, *window);
-            let (union, touched) = (&mut scratch.union[a], &mut scratch.touched[a]);
-            for (w, m) in words.iter().zip(masks) {
-                let slot = &mut union[*w as usize];
-                if *slot == 0 {
-                    touched.push(*w);
+    let wpb = scratch.words_per_block;
+    let first = group[0].0;
+    let blocks: Vec<usize> = (0..shape.n_inputs).map(|a| shape.predecessor(first, a).0).collect();
+    for (next_block, cells) in group {
+        for (a, block) in blocks.iter().enumerate() {
+            let window = shape.predecessor(*next_block, a).1;
+            // The union of the frontier cells' pre masks, and the range of words it touched
+            // (kept in registers: a bit per touched word in memory made every mask a
+            // read-modify-write of one word).
+            let union = &mut scratch.union;
+            let (mut lo, mut hi) = (usize::MAX, 0);
+            for (w, word) in cells.iter().enumerate() {
+                for c in Bits(*word).map(|b| w * 64 + b) {
+                    let (words, masks) = model.pre_masks(c, window);
+                    for (w, m) in words.iter().zip(masks) {
+                        let w = *w as usize;
+                        union[w] |= m;
+                        lo = lo.min(w);
+                        hi = hi.max(w);
+                    }
                 }
-                *slot |= m;
+            }
+            if lo > hi {
+                continue;
+            }
+            let skip = settled.block(*block);
+            let found = &mut scratch.found[a * wpb..(a + 1) * wpb];
+            for w in lo..=hi {
+                let candidates = union[w] & !skip[w] & !found[w] & admissible[window * wpb + w];
+                union[w] = 0;
+                for bit in Bits(candidates) {
+                    if test.joins(*block, w * 64 + bit, window, *next_block) {
+                        found[w] |= 1 << bit;
+                    }
+                }
             }
         }
     }
-    for (a, (block, window)) in leads.iter().enumerate() {
-        let (union, touched) = (&mut scratch.union[a], &mut scratch.touched[a]);
-        for w in touched.drain(..) {
-            let w = w as usize;
-            let candidates = union[w] & !excluded(*block, w) & admissible[window * wpb + w];
-            union[w] = 0;
-            for bit in Bits(candidates) {
-                visit(*block, *window, w * 64 + bit);
-            }
+    let mut out = Vec::new();
+    for (a, block) in blocks.iter().enumerate() {
+        let found = &mut scratch.found[a * wpb..(a + 1) * wpb];
+        if found.iter().any(|w| *w != 0) {
+            out.push((*block, found.to_vec()));
+            found.fill(0);
+        }
+    }
+    out
+}
+
+/// The reach game's pair rules.
+struct ReachTest<'a> {
+    model: &'a ShiftRegister,
+    won: &'a BlockBits,
+    /// Worst case (sound): every successor won; otherwise (the existential plan) some.
+    worst_case: bool,
+}
+
+impl CandidateTest for ReachTest<'_> {
+    #[inline]
+    fn joins(&self, _: usize, cell: usize, window: usize, next_block: usize) -> bool {
+        // A candidate has a successor in the frontier, which the plan's best case needs.
+        !self.worst_case || {
+            let (words, masks) = self.model.post_masks(cell, window);
+            all_in(words, masks, self.won.block(next_block))
         }
     }
 }
 
-/// Which fixed point a level-by-level game computes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    /// Worst case (sound): every successor won.
-    Sound,
-    /// Best case (the existential plan): some successor won.
-    Plan,
-}
-
-/// The reach game's values with [`Kind`]'s pair rule; `None` where no controller exists.
-fn reach_levels(model: &ShiftRegister, target: &NodeSet, avoid: &[bool], kind: Kind) -> Result<Values> {
+/// The reach game's values with [`ReachTest`]'s rule; `None` where no controller exists.
+fn reach_levels(model: &ShiftRegister, target: &NodeSet, avoid: &[bool], worst_case: bool) -> Result<Values> {
     let shape = *model.shape();
-    let n_states = shape.n_states();
-    let avoid_words = cell_words(&shape, |c| avoid[c]);
+    let (n, wpb) = (shape.n_cells, shape.words_per_block);
     let admissible = admissible_words(model);
     let mut won = BlockBits::new(&shape);
-    let mut value = vec![u16::MAX; n_states];
-    let mut frontier: Vec<u32> =
-        target.iter().filter(|s| !avoid[s % shape.n_cells]).map(|s| s as u32).collect();
-    for s in &frontier {
-        won.insert(*s);
-        value[*s as usize] = 0;
-    }
-    let task = crate::progress::Task::new("synthesis: time-delay states won", n_states as u64);
-    let mut level: u16 = 0;
+    // The states a level skips: the won ones and, when there are any, the avoided ones (which
+    // are never won, so a pair with an avoided successor never fires).
+    let avoid_words = cell_words(&shape, |c| avoid[c]);
+    let mut skip = avoid_words.iter().any(|w| *w != 0).then(|| BlockBits {
+        words: avoid_words.iter().copied().cycle().take(shape.n_blocks * wpb).collect(),
+        words_per_block: wpb,
+    });
+    let mut value = vec![u16::MAX; shape.n_states()];
+    let mut frontier = frontier_of(&shape, target.iter().filter(|s| !avoid[s % n]));
+    let task = crate::progress::Task::new("synthesis: time-delay states won", shape.n_states() as u64);
+    let mut level_value: u16 = 0;
     while !frontier.is_empty() {
         crate::interrupt::check(STAGE)?;
-        task.advance(frontier.len() as u64);
-        if level == u16::MAX - 1 {
+        let mut added = 0u64;
+        for (block, words) in &frontier {
+            let range = block * wpb..(block + 1) * wpb;
+            won.words[range.clone()].iter_mut().zip(words).for_each(|(w, f)| *w |= f);
+            if let Some(skip) = skip.as_mut() {
+                skip.words[range].iter_mut().zip(words).for_each(|(w, f)| *w |= f);
+            }
+            for (w, word) in words.iter().enumerate() {
+                for c in Bits(*word).map(|b| w * 64 + b) {
+                    value[block * n + c] = level_value;
+                    added += 1;
+                }
+            }
+        }
+        task.advance(added);
+        if level_value == u16::MAX - 1 {
             return Err(Error::TooLarge {
                 what: "steps-to-go of the time-delay game".into(),
-                count: u128::from(level) + 1,
+                count: u128::from(level_value) + 1,
                 limit: u128::from(u16::MAX - 1),
             });
         }
-        let won_ref = &won;
-        let emitted: Vec<Vec<u32>> = groups(&shape, &frontier)
-            .par_iter()
-            .map_init(
-                || Scratch::new(&shape),
-                |scratch, (next_block, cells)| {
-                    let mut out = Vec::new();
-                    let excluded = |block: usize, w: usize| won_ref.block(block)[w] | avoid_words[w];
-                    let successors = won_ref.block(*next_block);
-                    for_each_candidate(
-                        model,
-                        scratch,
-                        *next_block,
-                        cells,
-                        &admissible,
-                        excluded,
-                        |block, window, c| {
-                            let (words, masks) = model.post_masks(c, window);
-                            if kind == Kind::Plan || all_in(words, masks, successors) {
-                                out.push((block * shape.n_cells + c) as u32);
-                            }
-                        },
-                    );
-                    out
-                },
-            )
-            .collect();
-        level += 1;
-        let mut next = Vec::new();
-        for s in emitted.into_iter().flatten() {
-            if won.insert(s) {
-                value[s as usize] = level;
-                next.push(s);
-            }
-        }
-        next.par_sort_unstable();
-        frontier = next;
+        let test = ReachTest { model, won: &won, worst_case };
+        let skipped = skip.as_ref().unwrap_or(&won);
+        frontier = level(model, &frontier, &admissible, skipped, &test);
+        level_value += 1;
     }
     crate::interrupt::check(STAGE)?;
     Ok(Values::narrowest(value))
@@ -265,7 +308,7 @@ pub fn reach(model: &ShiftRegister, target: &NodeSet, avoid: &[bool]) -> Result<
         let values = crate::synthesis::games::reach(model.relation(), &target.to_mask(), avoid)?;
         return Ok(Values::from(values));
     }
-    reach_levels(model, target, avoid, Kind::Sound)
+    reach_levels(model, target, avoid, true)
 }
 
 /// The existential distance (the paper-like plan, NOT a guarantee) on the implicit model.
@@ -274,7 +317,28 @@ pub fn plan_distance(model: &ShiftRegister, target: &NodeSet, avoid: &[bool]) ->
         let values = crate::synthesis::games::plan_distance(model.relation(), &target.to_mask(), avoid)?;
         return Ok(Values::from(values));
     }
-    reach_levels(model, target, avoid, Kind::Plan)
+    reach_levels(model, target, avoid, false)
+}
+
+/// The safety game's rule: a candidate is lost when no input keeps it out of the lost states.
+struct SafetyTest<'a> {
+    model: &'a ShiftRegister,
+    lost: &'a BlockBits,
+}
+
+impl CandidateTest for SafetyTest<'_> {
+    fn joins(&self, block: usize, cell: usize, _: usize, _: usize) -> bool {
+        let shape = self.model.shape();
+        let relation = self.model.relation();
+        (0..shape.n_inputs).all(|u| {
+            let window = shape.window_of(block, u);
+            if !relation.is_admissible(CellId(cell as u32), InputId(window as u32)) {
+                return true;
+            }
+            let (words, masks) = self.model.post_masks(cell, window);
+            any_in(words, masks, self.lost.block(shape.next_block(block, u)))
+        })
+    }
 }
 
 /// SCOTS's Algorithm 1 on the implicit model: the states from which some input keeps every
@@ -285,75 +349,26 @@ pub fn safety(model: &ShiftRegister, avoid: &[bool]) -> Result<NodeSet> {
         let winning = crate::synthesis::games::safety_outside(model.relation(), avoid)?;
         return Ok(NodeSet::from_mask(&winning));
     }
-    let relation = model.relation();
+    let (n, wpb) = (shape.n_cells, shape.words_per_block);
     let admissible = admissible_words(model);
-    let n_states = shape.n_states();
-    let mut lost = BlockBits::new(&shape);
-    // A state that no input keeps in `survives` (the states not lost so far) is lost.
-    let keeps_none = |lost: &BlockBits, block: usize, c: usize| {
-        (0..shape.n_inputs).all(|u| {
-            let window = shape.window_of(block, u);
-            let node = crate::space::grid::CellId(c as u32);
-            if !relation.is_admissible(node, crate::abstraction::InputId(window as u32)) {
-                return true;
-            }
-            let (words, masks) = model.post_masks(c, window);
-            any_in(words, masks, lost.block(shape.next_block(block, u)))
-        })
+    let no_input = |block: usize, c: usize| {
+        (0..shape.n_inputs).all(|u| admissible[shape.window_of(block, u) * wpb + c / 64] >> (c % 64) & 1 == 0)
     };
-    let mut frontier: Vec<u32> = Vec::new();
-    for block in 0..shape.n_blocks {
-        for c in 0..shape.n_cells {
-            let no_input = (0..shape.n_inputs).all(|u| {
-                let window = shape.window_of(block, u);
-                admissible[window * shape.words_per_block + c / 64] >> (c % 64) & 1 == 0
-            });
-            if avoid[c] || no_input {
-                frontier.push((block * shape.n_cells + c) as u32);
-            }
-        }
-    }
-    for s in &frontier {
-        lost.insert(*s);
-    }
+    let initially_lost = (0..shape.n_states()).filter(|s| avoid[s % n] || no_input(s / n, s % n));
+    let mut frontier = frontier_of(&shape, initially_lost);
+    let mut lost = BlockBits::new(&shape);
+    let all = vec![u64::MAX; shape.n_windows() * wpb];
     while !frontier.is_empty() {
-        crate::interrupt::check(STAGE)?;
-        let lost_ref = &lost;
-        let emitted: Vec<Vec<u32>> = groups(&shape, &frontier)
-            .par_iter()
-            .map_init(
-                || Scratch::new(&shape),
-                |scratch, (next_block, cells)| {
-                    let mut out = Vec::new();
-                    let excluded = |block: usize, w: usize| lost_ref.block(block)[w];
-                    for_each_candidate(
-                        model,
-                        scratch,
-                        *next_block,
-                        cells,
-                        &admissible,
-                        excluded,
-                        |block, _, c| {
-                            if keeps_none(lost_ref, block, c) {
-                                out.push((block * shape.n_cells + c) as u32);
-                            }
-                        },
-                    );
-                    out
-                },
-            )
-            .collect();
-        let mut next = Vec::new();
-        for s in emitted.into_iter().flatten() {
-            if lost.insert(s) {
-                next.push(s);
-            }
+        for (block, words) in &frontier {
+            lost.words[block * wpb..(block + 1) * wpb].iter_mut().zip(words).for_each(|(w, f)| *w |= f);
         }
-        next.par_sort_unstable();
-        frontier = next;
+        crate::interrupt::check(STAGE)?;
+        let test = SafetyTest { model, lost: &lost };
+        // Candidates need only a successor among the newly lost: the pair is admissible there.
+        frontier = level(model, &frontier, &all, &lost, &test);
     }
     crate::interrupt::check(STAGE)?;
-    Ok(NodeSet::from_fn(n_states, |s| !lost.contains(s as u32)))
+    Ok(NodeSet::from_fn(shape.n_states(), |s| !lost.contains(s / n, s % n)))
 }
 
 /// The games of a time-delay model: the worklist games on its explicit store, or the

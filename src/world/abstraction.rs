@@ -25,6 +25,7 @@ pub(super) fn abstraction(
     a: &RawAbstraction,
     sets: &Sets,
     dynamics: &dyn Dynamics,
+    delay_model: RawDelayModel,
 ) -> Result<AbstractionParams> {
     let tau_secs = ctx.positive("abstraction.tau_secs", a.tau_secs)?;
     if tau_secs > MAX_TAU_SECS {
@@ -52,7 +53,7 @@ pub(super) fn abstraction(
     let disturbance = disturbance(ctx, a, sets.state_set.dim())?;
     let invariant_coordinates = invariant_coordinates(ctx, a, sets, dynamics, &growth_bound)?;
     ctx.non_negative("abstraction.integration_margin", a.integration_margin)?;
-    let integration = integration(ctx, a, dynamics, &growth_bound)?;
+    let integration = integration(ctx, a, dynamics, &growth_bound, delay_model)?;
     Ok(AbstractionParams {
         tau_secs,
         nominal_substeps: a.nominal_substeps,
@@ -79,6 +80,7 @@ fn integration(
     a: &RawAbstraction,
     dynamics: &dyn Dynamics,
     growth_bound: &GrowthBound,
+    delay_model: RawDelayModel,
 ) -> Result<Integration> {
     const KEY: &str = "abstraction.integration";
     if a.integration == RawIntegration::Rk4 {
@@ -87,10 +89,10 @@ fn integration(
     if !matches!(growth_bound, GrowthBound::Metzler) {
         return Err(ctx.err(KEY, "\"validated\" needs growth_bound = \"metzler\""));
     }
-    if a.delay_model != RawDelayModel::None {
+    if delay_model != RawDelayModel::None {
         return Err(ctx.err(
             KEY,
-            "\"validated\" is for delay-free models: the time-delay model's reach tube is integrated by RK4 (use \"rk4\" with delay_model)",
+            "\"validated\" is for delay-free models: the time-delay model's reach tube is integrated by RK4 (use \"rk4\"; a world with a non-zero delay gets the time-delay model unless abstraction.delay_model = \"none\", which carries no guarantee on the delayed plant)",
         ));
     }
     if !a.invariant_coordinates.is_empty() {

@@ -211,7 +211,8 @@ impl World {
         let system = system::system(&ctx, &raw.system)?;
         let dynamics = system.dynamics();
         let sets = sets::sets(&ctx, &raw.state, &raw.input, dynamics)?;
-        let abstraction = abstraction::abstraction(&ctx, &raw.abstraction, &sets, dynamics)?;
+        let delay_model = schema::RawDelayModel::of(&raw.abstraction, &raw.delays);
+        let abstraction = abstraction::abstraction(&ctx, &raw.abstraction, &sets, dynamics, delay_model)?;
         let check = abstraction::check(&ctx, &raw.check, abstraction.nominal_substeps)?;
         let simulation = run::simulation(&ctx, &raw.simulation, abstraction.tau_secs)?;
         let is_arm = matches!(system, System::Arm(_));

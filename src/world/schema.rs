@@ -136,9 +136,10 @@ pub(super) struct RawAbstraction {
     pub(super) integration_margin: f64,
     #[serde(default)]
     pub(super) integration: RawIntegration,
-    #[serde(default)]
-    pub(super) delay_model: RawDelayModel,
+    pub(super) delay_model: Option<RawDelayModel>,
     pub(super) delay_segments: Option<RawDelaySegments>,
+    pub(super) delay_controller: Option<RawDelayController>,
+    pub(super) delay_exact_periods: Option<usize>,
     pub(super) delay_level_step: Option<f64>,
     #[serde(default)]
     pub(super) invariant_coordinates: Vec<usize>,
@@ -155,14 +156,36 @@ pub(super) enum RawIntegration {
     Validated,
 }
 
-/// `abstraction.delay_model`: whether the abstraction models the delays of `[delays]`.
-#[derive(Debug, Deserialize, Clone, Copy, Default, PartialEq, Eq)]
+/// `abstraction.delay_model`: whether the abstraction models the delays of `[delays]`; by
+/// default the sound time-delay model when a delay is non-zero ([`RawDelayModel::of`]).
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub(super) enum RawDelayModel {
-    #[default]
     None,
     Sound,
     Paper,
+}
+
+impl RawDelayModel {
+    /// The model a world asks for: the one it names, or, when it names none, the sound
+    /// time-delay model wherever `[delays]` has an input delay or a delayed term (a delay-free
+    /// controller on a delayed plant carries no guarantee, so it must be asked for by name).
+    pub(super) fn of(a: &RawAbstraction, delays: &RawDelays) -> RawDelayModel {
+        RawDelayModel::given_delays(a, delays.input_delay_secs != 0.0 || delays.delayed_gain != 0.0)
+    }
+
+    /// [`RawDelayModel::of`] for a world whose delays are `delayed` or not.
+    pub(super) fn given_delays(a: &RawAbstraction, delayed: bool) -> RawDelayModel {
+        a.delay_model.unwrap_or(if delayed { RawDelayModel::Sound } else { RawDelayModel::None })
+    }
+}
+
+/// `abstraction.delay_controller`: the exact product, or the predictor.
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub(super) enum RawDelayController {
+    Exact,
+    Predictor,
 }
 
 /// `abstraction.delay_segments`: how the time-delay model bounds the history segments.

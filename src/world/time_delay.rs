@@ -4,9 +4,11 @@
 
 use super::System;
 use super::context::Ctx;
-use super::schema::{RawAbstraction, RawDelayModel, RawDelaySegments};
+use super::schema::{RawAbstraction, RawDelayController, RawDelayModel, RawDelaySegments};
 use super::sets::Sets;
-use crate::abstraction::time_delay::params::{DelayRule, DelaySteps, SegmentRanges, TimeDelayParams};
+use crate::abstraction::time_delay::params::{
+    DelayController, DelayRule, DelaySteps, SegmentRanges, TimeDelayParams,
+};
 use crate::abstraction::time_delay::rule::DelayedDynamics;
 use crate::abstraction::{AbstractionParams, GrowthBound};
 use crate::error::Result;
@@ -35,10 +37,14 @@ pub(super) fn time_delay(
     delays: &Delays,
     initial_state: Option<&[f64]>,
 ) -> Result<Option<TimeDelayConfig>> {
-    if a.delay_model == RawDelayModel::None {
+    // The same default the abstraction's keys were validated with (`RawDelayModel::of`).
+    let delay_model = RawDelayModel::given_delays(a, !delays.is_delay_free());
+    if delay_model == RawDelayModel::None {
         for (key, given) in [
             ("delay_segments", a.delay_segments.is_some()),
             ("delay_level_step", a.delay_level_step.is_some()),
+            ("delay_controller", a.delay_controller.is_some()),
+            ("delay_exact_periods", a.delay_exact_periods.is_some()),
         ] {
             if given {
                 return Err(
@@ -57,7 +63,7 @@ pub(super) fn time_delay(
     let dynamics = system.dynamics();
     let steps =
         DelaySteps::new(delays, abstraction.tau_secs, dynamics.state_dim()).map_err(|e| ctx.rekey(e))?;
-    let rule = match a.delay_model {
+    let rule = match delay_model {
         RawDelayModel::Paper => DelayRule::PaperLiteral {
             lipschitz: ctx.non_negative(
                 "abstraction.lipschitz",
@@ -89,32 +95,97 @@ pub(super) fn time_delay(
     let level_step =
         ctx.positive("abstraction.delay_level_step", a.delay_level_step.unwrap_or(DEFAULT_DELAY_LEVEL_STEP))?;
     initial_input(ctx, sets, delays)?;
-    history_in_domain(ctx, sets, delays, steps.n_segments as f64 * abstraction.tau_secs, initial_state)?;
-    let params = TimeDelayParams { rule, steps, segments, level_step, max_bytes: crate::budget::bytes() };
+    let theta_secs = (steps.n_segments as f64 + steps.state_fraction) * abstraction.tau_secs;
+    history_in_domain(ctx, sets, delays, theta_secs, initial_state)?;
+    let controller = delay_controller(ctx, a, rule, segments, &steps)?;
+    let params =
+        TimeDelayParams { rule, steps, segments, level_step, controller, max_bytes: crate::budget::bytes() };
     Ok(Some(TimeDelayConfig { params, dynamics: DelayedDynamics::new(system.clone(), &steps) }))
 }
 
+/// `abstraction.delay_segments`: per cell by default for the sound rule (the implicit model,
+/// any delay), per state for the paper's rule (its knots are per state).
 fn segments(ctx: &Ctx<'_>, a: &RawAbstraction, rule: DelayRule, steps: &DelaySteps) -> Result<SegmentRanges> {
-    let segments = match a.delay_segments {
-        None | Some(RawDelaySegments::PerState) => SegmentRanges::PerState,
-        Some(RawDelaySegments::PerCell) => SegmentRanges::PerCell,
-        Some(RawDelaySegments::Global) => SegmentRanges::Global,
+    let segments = match (a.delay_segments, rule) {
+        (None, DelayRule::Sound) => SegmentRanges::PerCell,
+        (None, DelayRule::PaperLiteral { .. }) | (Some(RawDelaySegments::PerState), _) => {
+            SegmentRanges::PerState
+        }
+        (Some(RawDelaySegments::PerCell), _) => SegmentRanges::PerCell,
+        (Some(RawDelaySegments::Global), _) => SegmentRanges::Global,
     };
     let key = "abstraction.delay_segments";
     if segments != SegmentRanges::PerState && rule != DelayRule::Sound {
         return Err(ctx.err(key, format!("\"{}\" needs delay_model = \"sound\"", segments.name())));
     }
-    if segments != SegmentRanges::PerState && steps.n_segments != 1 {
+    if steps.is_fractional() && segments == SegmentRanges::PerState {
+        let what =
+            if steps.input_fraction > 0.0 { "delays.input_delay_secs" } else { "delays.state_delay_secs" };
+        let by = match rule {
+            DelayRule::Sound => "abstraction.delay_segments = \"per-cell\" (or \"global\")",
+            DelayRule::PaperLiteral { .. } => "the sound rule (eq. (17) as printed takes whole periods)",
+        };
         return Err(ctx.err(
-            key,
-            format!(
-                "\"{}\" needs one history segment (delays.state_delay_secs = abstraction.tau_secs), got {}; use \"per-state\"",
-                segments.name(),
-                steps.n_segments
-            ),
+            what,
+            format!("is not a whole number of sampling periods (abstraction.tau_secs), which the time-delay model takes only with {by}"),
         ));
     }
     Ok(segments)
+}
+
+/// `abstraction.delay_controller`: `"exact"` by default; `"predictor"` needs what it predicts
+/// with, the delay-free relation of (cell, applied input) and a whole number of periods of
+/// input delay (THEORY.md 9.11 (b)).
+fn delay_controller(
+    ctx: &Ctx<'_>,
+    a: &RawAbstraction,
+    rule: DelayRule,
+    segments: SegmentRanges,
+    steps: &DelaySteps,
+) -> Result<DelayController> {
+    let key = "abstraction.delay_controller";
+    let exact_periods = a.delay_exact_periods;
+    if exact_periods.is_some() && a.delay_controller != Some(RawDelayController::Predictor) {
+        return Err(ctx.err(
+            "abstraction.delay_exact_periods",
+            "only with delay_controller = \"predictor\" (the periods of input delay it solves exactly)",
+        ));
+    }
+    match a.delay_controller {
+        None | Some(RawDelayController::Exact) => Ok(DelayController::Exact),
+        Some(RawDelayController::Predictor) => {
+            let refuse = |why: &str| Err(ctx.err(key, format!("\"predictor\" {why}")));
+            if rule != DelayRule::Sound {
+                return refuse("needs delay_model = \"sound\"");
+            }
+            if segments == SegmentRanges::PerState && steps.n_segments > 0 {
+                return refuse(
+                    "predicts with the relation of (cell, applied input): use delay_segments = \"per-cell\" or \"global\"",
+                );
+            }
+            if steps.window() != 1 {
+                return refuse(
+                    "needs delays.input_delay_secs to be a whole number of sampling periods (the applied input must not switch inside a period)",
+                );
+            }
+            if steps.n_pending == 0 {
+                return refuse(
+                    "is for input delays: delays.input_delay_secs is 0, where \"exact\" is the same controller",
+                );
+            }
+            let exact_periods = exact_periods.unwrap_or(0);
+            if exact_periods >= steps.n_pending {
+                return Err(ctx.err(
+                    "abstraction.delay_exact_periods",
+                    format!(
+                        "must be less than the {} periods of input delay (the rest are predicted), got {exact_periods}",
+                        steps.n_pending
+                    ),
+                ));
+            }
+            Ok(DelayController::Predictor { exact_periods })
+        }
+    }
 }
 
 /// The time-delay model's pending inputs are input symbols, so the initial input must be one.

@@ -220,11 +220,13 @@ impl ShiftRegister {
                 format!("the relation has {} windows, the shape {}", relation.n_inputs(), shape.n_windows()),
             ));
         }
+        // Window-major: the games test the candidates of one window in ascending cells, so
+        // their posts are read in order.
         let n_pairs = shape.n_cells * shape.n_windows();
         let posts: Vec<Vec<u32>> = (0..n_pairs)
             .into_par_iter()
             .map(|p| {
-                let (c, a) = (p / shape.n_windows(), p % shape.n_windows());
+                let (a, c) = (p / shape.n_cells, p % shape.n_cells);
                 relation.post(CellId(c as u32), InputId(a as u32)).iter().map(|s| s.0).collect()
             })
             .collect();
@@ -257,7 +259,7 @@ impl ShiftRegister {
     /// `P(c, α)` as cell masks.
     #[inline]
     pub fn post_masks(&self, cell: usize, window: usize) -> (&[u32], &[u64]) {
-        self.post_masks.list(cell * self.shape.n_windows() + window)
+        self.post_masks.list(window * self.shape.n_cells + cell)
     }
 
     /// The cells `c` with `succ ∈ P(c, α)`, as cell masks.

@@ -14,8 +14,8 @@ use crate::abstraction::shift_register::ShiftRegister;
 use crate::abstraction::store::Abstraction;
 use crate::abstraction::system::TransitionSystem;
 use crate::abstraction::time_delay::cell_hull::{cell_hulls, global_hull};
-use crate::abstraction::time_delay::levels::{LevelLattice, LevelTable};
-use crate::abstraction::time_delay::params::{DelayRule, SegmentRanges, TimeDelayParams};
+use crate::abstraction::time_delay::levels::{Level, LevelLattice, LevelTable};
+use crate::abstraction::time_delay::params::{DelayController, DelayRule, SegmentRanges, TimeDelayParams};
 use crate::abstraction::time_delay::rule::{PaperRule, SoundRule, StepResult};
 use crate::abstraction::time_delay::state::{KeyMap, StateCodec, StateId, StateView};
 use crate::abstraction::time_delay::{
@@ -65,6 +65,10 @@ pub(super) struct Builder<'a> {
     pub(super) index: KeyMap<u32>,
     pub(super) steps: KeyMap<CachedStep>,
     pub(super) cell_levels: Option<Vec<u32>>,
+    /// Per cell, the level ids its periods read (per cell or global; [`DelaySteps::lags_read`]).
+    ///
+    /// [`DelaySteps::lags_read`]: crate::abstraction::time_delay::params::DelaySteps::lags_read
+    pub(super) cell_reads: Option<Vec<Vec<u32>>>,
     pub(super) post_ptr: Vec<usize>,
     pub(super) post: Vec<CellId>,
     pub(super) nominal: Vec<Option<CellId>>,
@@ -79,17 +83,43 @@ impl TimeDelayModel {
         initial: &InitialCondition<'_>,
     ) -> Result<TimeDelayModel> {
         let start = std::time::Instant::now();
-        let mut builder = Builder::new(over, params)?;
-        let mut initial_view = builder.initial_view(initial)?;
-        if params.segments != SegmentRanges::PerState {
-            builder.compute_cell_levels(&mut initial_view)?;
-        }
-        // Without levels of their own, states are (cell, pending inputs): all of them, numbered
-        // densely, with the post lists of (cell, applied input) re-indexed (THEORY.md 9.10).
+        // Without levels of their own, states are (cell, pending inputs): all of them, held
+        // implicitly over the relation of (cell, applied inputs) (THEORY.md 9.10, 9.11 (a)).
         let dense = params.rule == DelayRule::Sound
             && (params.segments != SegmentRanges::PerState || params.steps.n_segments == 0);
+        if params.steps.is_fractional() && !dense {
+            return Err(Error::invalid(
+                "delays",
+                format!(
+                    "delays that are not whole sampling periods need delay_model = \"sound\" with delay_segments = \"per-cell\" or \"global\" (this model is \"{}\" with \"{}\")",
+                    params.rule.name(),
+                    params.segments.name()
+                ),
+            ));
+        }
+        let mut builder = Builder::new(over, params)?;
+        let mut initial_view = builder.initial_view(initial)?;
+        if params.segments != SegmentRanges::PerState && params.steps.n_segments > 0 {
+            builder.compute_cell_levels(&mut initial_view, initial)?;
+        }
+        if let DelayController::Predictor { exact_periods } = params.controller {
+            if !dense || params.steps.window() != 1 || exact_periods >= params.steps.n_pending {
+                return Err(Error::invalid(
+                    "delay_controller",
+                    "\"predictor\" needs delay_model = \"sound\" with per-cell or global segments and an input delay of a whole number of periods, more than delay_exact_periods",
+                ));
+            }
+            let (register, initial_state) =
+                super::dense::build_dense(&mut builder, &initial_view, exact_periods)?;
+            let secs = start.elapsed().as_secs_f64();
+            let mut model = builder.finish_implicit(register, initial_state, secs);
+            model.predictor_pending = Some(initial_view.pending);
+            return Ok(model);
+        }
         if dense {
-            let (register, initial_state) = super::dense::build_dense(&mut builder, &initial_view)?;
+            let n_pending = params.steps.n_pending;
+            let (register, initial_state) =
+                super::dense::build_dense(&mut builder, &initial_view, n_pending)?;
             return Ok(builder.finish_implicit(register, initial_state, start.elapsed().as_secs_f64()));
         }
         builder.intern(&initial_view)?;
@@ -118,11 +148,21 @@ impl<'a> Builder<'a> {
         let n_inputs = over.inputs().n_inputs();
         let lattice = LevelLattice::new(params.level_step)?;
         let (rule, codec, step_codec) = match params.rule {
-            DelayRule::Sound => (
-                Rule::Sound(SoundRule::new(over, steps, lattice)?),
-                StateCodec::new(n_cells, steps.n_segments, MAX_LEVELS, steps.n_pending, n_inputs)?,
-                StateCodec::new(n_cells, steps.n_segments.min(1), MAX_LEVELS, 1, n_inputs)?,
-            ),
+            DelayRule::Sound => {
+                // A state carries a level per segment (per state) or the levels its cell's
+                // period reads (per cell); a period's key, the levels it reads and its window.
+                let n_read = match params.segments {
+                    SegmentRanges::PerState => steps.n_segments.min(1),
+                    _ => steps.lags_read().len(),
+                };
+                let n_older =
+                    if params.segments == SegmentRanges::PerState { steps.n_segments } else { n_read };
+                (
+                    Rule::Sound(SoundRule::new(over, steps, lattice)?),
+                    StateCodec::new(n_cells, n_older, MAX_LEVELS, steps.n_pending, n_inputs)?,
+                    StateCodec::new(n_cells, n_read, MAX_LEVELS, steps.window(), n_inputs)?,
+                )
+            }
             DelayRule::PaperLiteral { lipschitz } => (
                 Rule::Paper(PaperRule::new(over, steps, lipschitz)?),
                 StateCodec::new(n_cells, steps.n_segments, n_cells as u64, 0, n_inputs)?,
@@ -141,6 +181,7 @@ impl<'a> Builder<'a> {
             index: KeyMap::default(),
             steps: KeyMap::default(),
             cell_levels: None,
+            cell_reads: None,
             post_ptr: vec![0],
             post: Vec::new(),
             nominal: Vec::new(),
@@ -153,7 +194,7 @@ impl<'a> Builder<'a> {
         let partition = self.over.partition();
         let steps = self.params.steps;
         let tau = self.over.params().tau_secs;
-        let theta = steps.n_segments as f64 * tau;
+        let theta = (steps.n_segments as f64 + steps.state_fraction) * tau;
         let newest = partition.cell_of(initial.x0).ok_or_else(|| {
             Error::invalid(
                 "spec.initial_state",
@@ -176,6 +217,8 @@ impl<'a> Builder<'a> {
             }
         }
         let older = match self.params.rule {
+            // Per cell, the levels come from the cell's hulls (`compute_cell_levels`).
+            DelayRule::Sound if self.params.segments != SegmentRanges::PerState => Vec::new(),
             DelayRule::Sound => {
                 let lattice = self.lattice;
                 let mut older = Vec::with_capacity(steps.n_segments);
@@ -209,9 +252,14 @@ impl<'a> Builder<'a> {
         Ok(StateView { newest, older, pending })
     }
 
-    /// The per-cell hulls `W` (`cell_hull`, or one global range), interned in cell order; the
-    /// initial state's level becomes its cell's hull (which contains it).
-    fn compute_cell_levels(&mut self, initial: &mut StateView) -> Result<()> {
+    /// The per-cell lag hulls `W_k` (`cell_hull`, or one global range), interned in cell order;
+    /// the initial history's range on each lag seeds the initial cell's, and the initial state
+    /// reads its cell's levels (which contain the history's).
+    fn compute_cell_levels(
+        &mut self,
+        initial: &mut StateView,
+        condition: &InitialCondition<'_>,
+    ) -> Result<()> {
         let name = self.params.segments.name();
         let Rule::Sound(rule) = &self.rule else {
             return Err(Error::invalid(
@@ -219,25 +267,43 @@ impl<'a> Builder<'a> {
                 format!("\"{name}\" needs delay_model = \"sound\""),
             ));
         };
-        if self.params.steps.n_segments != 1 {
-            return Err(Error::invalid(
-                "delay_segments",
-                format!(
-                    "\"{name}\" needs delays.state_delay_secs = abstraction.tau_secs (one history segment), got {} segments; use \"per-state\"",
-                    self.params.steps.n_segments
-                ),
-            ));
-        }
-        let start = self.levels.level(initial.older[0]);
-        let hulls = match self.params.segments {
+        let steps = self.params.steps;
+        let lags = steps.lags_read();
+        let n_lags = lags.iter().max().map_or(0, |k| k + 1);
+        let tau = self.over.params().tau_secs;
+        let theta = (steps.n_segments as f64 + steps.state_fraction) * tau;
+        // The history the plant reads on lag k: [-(k+1) tau, -k tau] within [-Theta, 0].
+        let seeds: Vec<Level> = (0..n_lags)
+            .map(|k| {
+                let (t0, t1) = ((-((k + 1) as f64) * tau).max(-theta), -(k as f64) * tau);
+                let (lo, hi) = condition.history.component_range(condition.x0, t0, t1, steps.component);
+                self.lattice.round_outward(lo, hi)
+            })
+            .collect::<Result<_>>()?;
+        let window = steps.window();
+        let hulls: Vec<Vec<Level>> = match self.params.segments {
             SegmentRanges::Global => {
-                vec![global_hull(rule, self.lattice, start)?; self.over.partition().n_cells()]
+                let range = global_hull(rule, self.lattice, n_lags, window, &seeds)?;
+                vec![vec![range; n_lags]; self.over.partition().n_cells()]
             }
-            _ => cell_hulls(rule, self.lattice, (initial.newest, start))?,
+            _ => cell_hulls(rule, self.lattice, n_lags, window, (initial.newest, &seeds))?,
         };
-        let ids: Vec<u32> = hulls.into_iter().map(|level| self.levels.intern(level)).collect();
-        initial.older[0] = ids[initial.newest.index()];
+        let mut ids = Vec::with_capacity(hulls.len());
+        let mut reads = Vec::with_capacity(hulls.len());
+        for lags_of_cell in &hulls {
+            ids.push(self.levels.intern(lags_of_cell[0]));
+            reads.push(lags.iter().map(|k| self.levels.intern(lags_of_cell[*k])).collect::<Vec<u32>>());
+        }
+        if self.levels.len() as u64 > MAX_LEVELS {
+            return Err(Error::TooLarge {
+                what: "levels of the delayed component (raise abstraction.delay_level_step)".into(),
+                count: self.levels.len() as u128,
+                limit: u128::from(MAX_LEVELS),
+            });
+        }
+        initial.older = reads[initial.newest.index()].clone();
         self.cell_levels = Some(ids);
+        self.cell_reads = Some(reads);
         Ok(())
     }
 
@@ -287,8 +353,8 @@ impl<'a> Builder<'a> {
     pub(super) fn run_step(&self, step: &StateView, rk4: &mut Rk4) -> Result<StepResult> {
         match &self.rule {
             Rule::Sound(rule) => {
-                let level = step.older.first().map(|id| self.levels.level(*id));
-                rule.step(step.newest, step.pending[0], level, rk4)
+                let lags: Vec<Level> = step.older.iter().map(|id| self.levels.level(*id)).collect();
+                rule.step_pieces(step.newest, &rule.pieces(&step.pending, &lags), rk4)
             }
             Rule::Paper(rule) => {
                 let mut knots: Vec<CellId> = step.older.iter().map(|c| CellId(*c)).collect();
@@ -441,8 +507,10 @@ impl<'a> Builder<'a> {
             levels: self.levels,
             steps_cache: self.steps,
             cell_levels: self.cell_levels,
+            cell_reads: self.cell_reads,
             initial,
             nodes: Nodes::Explicit { keys: self.keys, index: self.index, store },
+            predictor_pending: None,
             stats,
         }
     }
@@ -471,8 +539,10 @@ impl<'a> Builder<'a> {
             levels: self.levels,
             steps_cache: self.steps,
             cell_levels: self.cell_levels,
+            cell_reads: self.cell_reads,
             initial,
             nodes: Nodes::Implicit(register),
+            predictor_pending: None,
             stats,
         }
     }

@@ -11,39 +11,45 @@ use crate::abstraction::overapprox::Successors;
 use crate::abstraction::shift_register::{Shape, ShiftRegister};
 use crate::abstraction::store::Abstraction;
 use crate::abstraction::time_delay::build::{BYTES_PER_IMPLICIT_STATE, BYTES_PER_STEP, Builder};
+use crate::abstraction::time_delay::cell_hull::windows;
 use crate::abstraction::time_delay::rule::StepResult;
 use crate::abstraction::time_delay::state::{StateId, StateView};
 use crate::error::{Error, Result};
 use crate::math::Rk4;
 use crate::space::grid::CellId;
 
-/// Builds the implicit model; returns it with the initial state's id.
-pub(super) fn build_dense(b: &mut Builder<'_>, initial: &StateView) -> Result<(ShiftRegister, StateId)> {
+/// Builds the implicit model with `n_pending` pending inputs (the delay's, or for the predictor
+/// the periods it solves exactly); returns it with the initial state's id (the initial cell with
+/// the first `n_pending` initial pending inputs).
+pub(super) fn build_dense(
+    b: &mut Builder<'_>,
+    initial: &StateView,
+    n_pending: usize,
+) -> Result<(ShiftRegister, StateId)> {
     let n_cells = b.over.partition().n_cells();
     let n_inputs = b.over.inputs().n_inputs();
-    let shape = Shape::new(n_cells, n_inputs, b.params.steps.n_pending, 1)?;
+    let shape = Shape::new(n_cells, n_inputs, n_pending, b.params.steps.window())?;
     check_budget(b, &shape)?;
     let relation = compute_relation(b)?;
     let register = ShiftRegister::new(relation, n_inputs, shape.n_pending, shape.window)?;
-    let initial_state = register.node(initial.newest, &initial.pending);
+    let initial_state = register.node(initial.newest, &initial.pending[..n_pending]);
     Ok((register, StateId::of_node(initial_state)))
 }
 
-/// The step key of (cell, applied input): the cell's level when the states carry one.
-fn step_view(b: &Builder<'_>, cell: CellId, applied: InputId) -> StateView {
-    let older = b.cell_levels.as_ref().map(|levels| levels[cell.index()]).into_iter().collect();
-    StateView { newest: cell, older, pending: vec![applied] }
+/// The step key of (cell, window): the levels the cell's period reads, and the inputs applied.
+fn step_view(b: &Builder<'_>, cell: CellId, window: &[InputId]) -> StateView {
+    let older = b.cell_reads.as_ref().map_or_else(Vec::new, |reads| reads[cell.index()].clone());
+    StateView { newest: cell, older, pending: window.to_vec() }
 }
 
-/// Every (cell, input)'s period, in parallel, cached under its step key; returns the delay-free
-/// relation of (cell, applied input).
+/// Every (cell, window)'s period, in parallel, cached under its step key; returns the delay-free
+/// relation of (cell, applied inputs).
 fn compute_relation(b: &mut Builder<'_>) -> Result<Abstraction> {
     let partition = b.over.partition();
-    let keys: Vec<StateView> = partition
-        .cell_ids()
-        .flat_map(|c| b.over.inputs().input_ids().map(move |a| (c, a)))
-        .map(|(c, a)| step_view(b, c, a))
-        .collect();
+    let windows = windows(b.over.inputs().n_inputs(), b.params.steps.window());
+    let this = &*b;
+    let keys: Vec<StateView> =
+        partition.cell_ids().flat_map(|c| windows.iter().map(move |w| step_view(this, c, w))).collect();
     let dim = partition.dim();
     let this = &*b;
     let task = crate::progress::Task::new("time-delay model: (cell, input) periods", keys.len() as u64);
@@ -73,7 +79,7 @@ fn compute_relation(b: &mut Builder<'_>) -> Result<Abstraction> {
         ptr.push(post.len());
         b.insert_step(b.step_codec.pack(key), result)?;
     }
-    Ok(Abstraction::from_post_lists(partition.n_cells(), b.over.inputs().n_inputs(), ptr, post, nominal))
+    Ok(Abstraction::from_post_lists(partition.n_cells(), windows.len(), ptr, post, nominal))
 }
 
 /// Refuses a model whose games would not fit the budget: a few bytes per state (the values of

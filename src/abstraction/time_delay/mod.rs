@@ -147,8 +147,13 @@ pub struct TimeDelayModel {
     steps_cache: KeyMap<CachedStep>,
     /// Per cell, the level id of its hull `W(c)` ([`PerCell`](params::SegmentRanges::PerCell)).
     cell_levels: Option<Vec<u32>>,
+    /// Per cell, the level ids of the lags its periods read, oldest first (per cell or global).
+    cell_reads: Option<Vec<Vec<u32>>>,
     initial: StateId,
     nodes: Nodes,
+    /// The predictor's pending inputs at time 0, oldest first, when the controller predicts
+    /// (its implicit model then has only the periods solved exactly).
+    predictor_pending: Option<Vec<InputId>>,
     stats: TimeDelayStats,
 }
 
@@ -187,6 +192,24 @@ impl TimeDelayModel {
         &self.nodes
     }
 
+    /// With the predictor (`delay_controller = "predictor"`), its inner model and the pending
+    /// inputs at time 0 (all `d` of them; the inner model keeps the last periods).
+    pub fn predictor(&self) -> Option<(&ShiftRegister, &[InputId])> {
+        match (&self.nodes, &self.predictor_pending) {
+            (Nodes::Implicit(register), Some(pending)) => Some((register, pending)),
+            _ => None,
+        }
+    }
+
+    /// How the model is held, for reports: `"explicit"`, `"implicit"`, or `"predictor"` (the
+    /// predictor's inner implicit model).
+    pub fn representation(&self) -> &'static str {
+        match self.predictor_pending {
+            Some(_) => "predictor",
+            None => self.nodes.name(),
+        }
+    }
+
     /// The explicit transition store, if the model has one.
     pub fn explicit_store(&self) -> Option<&Abstraction> {
         match &self.nodes {
@@ -214,7 +237,7 @@ impl TimeDelayModel {
             Nodes::Explicit { keys, .. } => self.codec.unpack(keys[id.index()]),
             Nodes::Implicit(register) => {
                 let newest = register.cell_of(id.node());
-                let older = self.cell_levels.as_ref().map(|l| l[newest.index()]).into_iter().collect();
+                let older = self.cell_reads.as_ref().map_or_else(Vec::new, |r| r[newest.index()].clone());
                 StateView { newest, older, pending: register.pending(id.node()) }
             }
         }
@@ -280,8 +303,32 @@ impl TimeDelayModel {
 
     /// The period computed for a state under a chosen input (its box, tube and new level).
     pub fn step(&self, state: StateId, input: InputId) -> Option<&CachedStep> {
-        let key = step_key(self.rule, &self.step_codec, &self.state(state), input);
-        self.steps_cache.get(&key)
+        self.steps_cache.get(&self.period_key(state, input))
+    }
+
+    /// The key of the period a state takes under a chosen input: (cell, the levels it reads,
+    /// the inputs the plant applies) for the implicit model ([`step_key`] otherwise).
+    fn period_key(&self, state: StateId, input: InputId) -> u128 {
+        let view = self.state(state);
+        match &self.nodes {
+            Nodes::Explicit { .. } => step_key(self.rule, &self.step_codec, &view, input),
+            Nodes::Implicit(register) => {
+                let window = register.shape().window_inputs(register.window(state.node(), input).index());
+                self.step_codec.pack_parts(view.newest, &view.older, &window)
+            }
+        }
+    }
+
+    /// The inputs the plant applies over the period a state takes under a chosen input, oldest
+    /// first: the oldest pending one (or the chosen one without an input delay), and the next
+    /// when the input delay is not a whole number of periods.
+    pub fn applied_window(&self, state: StateId, input: InputId) -> Vec<InputId> {
+        match &self.nodes {
+            Nodes::Explicit { .. } => vec![self.state(state).applied(input)],
+            Nodes::Implicit(register) => {
+                register.shape().window_inputs(register.window(state.node(), input).index())
+            }
+        }
     }
 
     /// The state the controller moves to after choosing `input` at `state` and measuring `cell`

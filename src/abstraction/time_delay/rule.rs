@@ -108,7 +108,25 @@ pub struct SoundRule<'a> {
     /// The growth maps computed so far, by applied input and the bits of the delayed term's
     /// half-width: each costs two matrix exponentials, and a build asks for few distinct ones
     /// (one per input and level) many times. At most [`GROWTH_CACHE_ENTRIES`].
-    growth_cache: RwLock<HashMap<(u32, u64), Arc<Growth>>>,
+    growth_cache: RwLock<HashMap<GrowthKey, Arc<Growth>>>,
+}
+
+/// A growth map's arguments: applied input, the bits of the delayed term's half-width and of
+/// the piece's length in seconds, and the piece's RK4 substeps.
+type GrowthKey = (u32, u64, u64, usize);
+
+/// One piece of a period (THEORY.md 9.11 (c)): its length, the input the plant applies over it
+/// and the level the delayed term's history lies in (`None` exactly when Theta = 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Piece {
+    /// Length, s.
+    pub secs: f64,
+    /// RK4 substeps of the nominal solution over it.
+    pub substeps: usize,
+    /// The applied input.
+    pub applied: InputId,
+    /// The level of the history segment the delayed term reads.
+    pub delayed: Option<Level>,
 }
 
 /// The most growth maps a [`SoundRule`] keeps (about 1 KB each); beyond, they are recomputed.
@@ -146,21 +164,26 @@ impl<'a> SoundRule<'a> {
         self.over
     }
 
+    /// The delays in periods.
+    pub fn steps(&self) -> &DelaySteps {
+        &self.steps
+    }
+
     /// The delayed component j.
     pub fn component(&self) -> usize {
         self.steps.component
     }
 
-    /// The growth maps of `(applied, half_width)`, from the cache when computed before (the
-    /// same function of the same arguments, so bit for bit what [`SoundRule::compute_growth`]
-    /// returns).
-    fn growth(&self, applied: InputId, half_width: f64) -> Arc<Growth> {
-        let key = (applied.0, half_width.to_bits());
+    /// The growth maps of `(applied, half_width)` over a piece of `secs` in `substeps`, from the
+    /// cache when computed before (the same function of the same arguments, so bit for bit what
+    /// [`SoundRule::compute_growth`] returns).
+    fn growth(&self, applied: InputId, half_width: f64, secs: f64, substeps: usize) -> Arc<Growth> {
+        let key = (applied.0, half_width.to_bits(), secs.to_bits(), substeps);
         let cached = self.growth_cache.read().unwrap_or_else(PoisonError::into_inner).get(&key).cloned();
         if let Some(growth) = cached {
             return growth;
         }
-        let growth = Arc::new(self.compute_growth(applied, half_width));
+        let growth = Arc::new(self.compute_growth(applied, half_width, secs, substeps));
         let mut cache = self.growth_cache.write().unwrap_or_else(PoisonError::into_inner);
         if cache.len() < GROWTH_CACHE_ENTRIES {
             cache.insert(key, Arc::clone(&growth));
@@ -168,15 +191,14 @@ impl<'a> SoundRule<'a> {
         growth
     }
 
-    fn compute_growth(&self, applied: InputId, half_width: f64) -> Growth {
+    fn compute_growth(&self, applied: InputId, half_width: f64, secs: f64, substeps: usize) -> Growth {
         let params = self.over.params();
         let mut w = params.disturbance.clone();
         w[self.steps.component] += half_width;
         let l = &self.growth_matrices[applied.index()];
-        let substep = params.tau_secs / params.nominal_substeps as f64;
         Growth {
-            period: LinearGrowth::new(l, &w, params.tau_secs),
-            substep: LinearGrowth::new(l, &w, substep),
+            period: LinearGrowth::new(l, &w, secs),
+            substep: LinearGrowth::new(l, &w, secs / substeps as f64),
         }
     }
 
@@ -190,49 +212,97 @@ impl<'a> SoundRule<'a> {
         level: Option<Level>,
         rk4: &mut Rk4,
     ) -> Result<StepResult> {
+        let params = self.over.params();
+        let whole =
+            Piece { secs: params.tau_secs, substeps: params.nominal_substeps, applied, delayed: level };
+        self.step_pieces(cell, &[whole], rk4)
+    }
+
+    /// The pieces of one period (THEORY.md 9.11 (c)): `window` holds the inputs the plant
+    /// applies (oldest first), `lags` the levels of the history segments the delayed term reads
+    /// (oldest first), as [`DelaySteps::pieces`] splits the period. Every piece gets a share of
+    /// `nominal_substeps` in proportion to its length, at least one.
+    pub fn pieces(&self, window: &[InputId], lags: &[Level]) -> Vec<Piece> {
+        let params = self.over.params();
+        let (tau, n) = (params.tau_secs, params.nominal_substeps);
+        self.steps
+            .pieces()
+            .into_iter()
+            .map(|(start, end, input, lag)| Piece {
+                secs: if start == 0.0 && end == 1.0 { tau } else { (end - start) * tau },
+                substeps: if start == 0.0 && end == 1.0 {
+                    n
+                } else {
+                    ((n as f64 * (end - start)).round() as usize).max(1)
+                },
+                applied: window[input.min(window.len() - 1)],
+                delayed: lags.get(lag).copied(),
+            })
+            .collect()
+    }
+
+    /// One period from `cell` in `pieces`: the nominal solution and the growth bound compose
+    /// piece by piece (each with its applied input's growth matrix and its delayed term's
+    /// interval as a disturbance), and the reach tube's range of `x_j` is taken over all of
+    /// them. One piece without a level is the delay-free reach box, bit for bit.
+    pub fn step_pieces(&self, cell: CellId, pieces: &[Piece], rk4: &mut Rk4) -> Result<StepResult> {
         let cell = self.over.partition().cell(cell);
-        let Some(level) = level else {
-            let reach = self.over.reach_box(&cell, applied, rk4)?;
+        if let [Piece { applied, delayed: None, .. }] = pieces {
+            let reach = self.over.reach_box(&cell, *applied, rk4)?;
             let successors = self.over.successors(&reach);
             return Ok(StepResult { successors, reach, new_level: None, tube: None });
-        };
+        }
         let params = self.over.params();
-        let interval = self.lattice.interval(level);
-        let (delayed_mid, delayed_half) = scaled_interval(self.steps.gain, interval);
-        let growth = self.growth(applied, delayed_half);
         let start = self.over.nominal_start(&cell);
         let r0 = self.over.initial_radius(&cell, &start);
-        let path = self.nominal_path(cell.id, &start, applied, delayed_mid, rk4)?;
+        let mut path = Vec::new();
+        let mut growths = Vec::with_capacity(pieces.len());
+        let mut radius = r0.clone();
+        let mut x = start.clone();
+        for piece in pieces {
+            let interval = piece.delayed.map(|l| self.lattice.interval(l));
+            let (delayed_mid, delayed_half) =
+                interval.map_or((0.0, 0.0), |i| scaled_interval(self.steps.gain, i));
+            let growth = self.growth(piece.applied, delayed_half, piece.secs, piece.substeps);
+            self.nominal_path(cell.id, &mut x, piece, delayed_mid, rk4, &mut path)?;
+            radius = growth.period.apply(&radius);
+            growths.push((growth, interval.unwrap_or((0.0, 0.0))));
+        }
         let margin = params.integration_margin;
         let end = &path[path.len() - start.len()..];
-        let radius: Vec<f64> = growth.period.apply(&r0).into_iter().map(|r| r + margin).collect();
+        let radius: Vec<f64> = radius.into_iter().map(|r| r + margin).collect();
         let reach = BoxN::around(end, &radius);
-        let tube = self.tube_range(&path, &r0, &growth, applied, interval)?;
-        let new_level = Some(self.lattice.round_outward(tube.0, tube.1)?);
         let successors = self.over.successors(&reach);
+        // With Theta = 0 no history is kept, so there is no new segment to bound.
+        if pieces.iter().all(|p| p.delayed.is_none()) {
+            return Ok(StepResult { successors, reach, new_level: None, tube: None });
+        }
+        let tube = self.tube_range(&path, &r0, pieces, &growths)?;
+        let new_level = Some(self.lattice.round_outward(tube.0, tube.1)?);
         Ok(StepResult { successors, reach, new_level, tube: Some(tube) })
     }
 
-    /// The nominal solution of `x' = f(x, u) + m e_j` at every substep end, from `start`, as
-    /// consecutive points of `start.len()` coordinates (the first is the start). With `m = 0` the
-    /// end point equals the delay-free nominal.
+    /// Appends to `path` the nominal solution of `x' = f(x, u) + m e_j` over one piece at every
+    /// substep end, from `x` (left at the piece's end), as consecutive points of `x.len()`
+    /// coordinates; the first piece's start comes first. With `m = 0` the end point equals the
+    /// delay-free nominal.
     fn nominal_path(
         &self,
         cell: CellId,
-        start: &[f64],
-        applied: InputId,
+        x: &mut [f64],
+        piece: &Piece,
         delayed_mid: f64,
         rk4: &mut Rk4,
-    ) -> Result<Vec<f64>> {
-        let params = self.over.params();
+        path: &mut Vec<f64>,
+    ) -> Result<()> {
         let dynamics = self.over.dynamics();
-        let u = self.over.inputs().input(applied);
+        let u = self.over.inputs().input(piece.applied);
         let j = self.steps.component;
-        let n = params.nominal_substeps;
-        let h = params.tau_secs / n as f64;
-        let mut x = start.to_vec();
-        let mut path = Vec::with_capacity((n + 1) * x.len());
-        path.extend_from_slice(&x);
+        let n = piece.substeps;
+        let h = piece.secs / n as f64;
+        if path.is_empty() {
+            path.extend_from_slice(x);
+        }
         for k in 1..=n {
             rk4.integrate(
                 |x, dx| {
@@ -241,29 +311,30 @@ impl<'a> SoundRule<'a> {
                         dx[j] += delayed_mid;
                     }
                 },
-                &mut x,
+                x,
                 h,
                 1,
             );
             if x.iter().any(|v| !v.is_finite()) {
-                let (x, u, t_secs) = (start.to_vec(), u.to_vec(), k as f64 * h);
+                let (x, u, t_secs) = (path[..x.len()].to_vec(), u.to_vec(), k as f64 * h);
                 return Err(Error::NonFinite { file: None, cell: Some(u64::from(cell.0)), x, u, t_secs });
             }
-            path.extend_from_slice(&x);
+            path.extend_from_slice(x);
         }
-        Ok(path)
+        Ok(())
     }
 
-    /// The range of `x_j` over the reach tube: the hull of the substep boxes `path[i] ± r(s_i)`,
-    /// widened by `h B_j / 2` for the motion between substeps, where `B` bounds `|x'|` on a box
-    /// `H + δ` that provably contains the tube (first-exit argument: `h B(H + δ) < δ`).
+    /// The range of `x_j` over the reach tube: the hull of the substep boxes `path[i] ± r(s_i)`
+    /// (the radius grown piece by piece with each piece's substep map), widened by `h B_j / 2`
+    /// for the motion between substeps, where `h` is the longest substep and `B` bounds `|x'|`,
+    /// under every piece's input and delayed term, on a box `H + δ` that provably contains the
+    /// tube (first-exit argument: `h B(H + δ) < δ`).
     fn tube_range(
         &self,
         path: &[f64],
         r0: &[f64],
-        growth: &Growth,
-        applied: InputId,
-        interval: (f64, f64),
+        pieces: &[Piece],
+        growths: &[(Arc<Growth>, (f64, f64))],
     ) -> Result<(f64, f64)> {
         let params = self.over.params();
         let n = r0.len();
@@ -271,25 +342,36 @@ impl<'a> SoundRule<'a> {
         let margin = params.integration_margin;
         let mut hull = BoxN::new(vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
         let (mut r, mut next) = (r0.to_vec(), vec![0.0; n]);
-        for (i, x) in path.chunks_exact(n).enumerate() {
-            if i > 0 {
-                growth.substep.apply_into(&r, &mut next);
-                std::mem::swap(&mut r, &mut next);
-            }
+        let mut points = path.chunks_exact(n);
+        let mut include = |x: &[f64], r: &[f64]| {
             for k in 0..n {
                 hull.lo[k] = hull.lo[k].min(x[k] - r[k] - margin);
                 hull.hi[k] = hull.hi[k].max(x[k] + r[k] + margin);
             }
+        };
+        if let Some(first) = points.next() {
+            include(first, &r);
         }
-        let h = params.tau_secs / params.nominal_substeps as f64;
-        let delayed_max = self.steps.gain.abs() * interval.0.abs().max(interval.1.abs());
-        let bound = |b: &BoxN| -> Option<Vec<f64>> {
-            let u = self.over.inputs().input(applied);
-            let mut v = self.over.dynamics().derivative_bound(b, u)?;
-            for (k, vk) in v.iter_mut().enumerate() {
-                *vk += params.disturbance[k] + if k == j { delayed_max } else { 0.0 };
+        for (piece, (growth, _)) in pieces.iter().zip(growths) {
+            for x in points.by_ref().take(piece.substeps) {
+                growth.substep.apply_into(&r, &mut next);
+                std::mem::swap(&mut r, &mut next);
+                include(x, &r);
             }
-            Some(v)
+        }
+        let h = pieces.iter().map(|p| p.secs / p.substeps as f64).fold(0.0, f64::max);
+        let bound = |b: &BoxN| -> Option<Vec<f64>> {
+            let mut worst = vec![0.0; n];
+            for (piece, (_, interval)) in pieces.iter().zip(growths) {
+                let u = self.over.inputs().input(piece.applied);
+                let v = self.over.dynamics().derivative_bound(b, u)?;
+                let delayed_max = self.steps.gain.abs() * interval.0.abs().max(interval.1.abs());
+                for (k, vk) in v.iter().enumerate() {
+                    let total = vk + params.disturbance[k] + if k == j { delayed_max } else { 0.0 };
+                    worst[k] = f64::max(worst[k], total);
+                }
+            }
+            Some(worst)
         };
         let no_enclosure = || {
             Error::invalid(
@@ -427,7 +509,7 @@ mod tests {
     }
 
     fn steps(n_segments: usize, gain: f64) -> DelaySteps {
-        DelaySteps { n_segments, n_pending: 0, gain, component: 1 }
+        DelaySteps { n_segments, n_pending: 0, gain, component: 1, input_fraction: 0.0, state_fraction: 0.0 }
     }
 
     /// With alpha = 0 the sound rule's box is the delay-free reach box, bit for bit.
