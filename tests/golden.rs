@@ -125,10 +125,9 @@ golden_worlds! {
     arm_log_fine_fractional_delay_check: "arm-log-fine-fractional-delay" => [CHECK_GRID],
         ignore = "heavy (check --samples 0 of 628,849 periods, 27.6 million simulations, about \
                   10 min in release); run with `cargo test --test golden -- --ignored`";
-    arm_log_fine_input_delay_6: "arm-log-fine-input-delay-6" => [ODE, RAPIER];
-    arm_log_fine_input_delay_6_check: "arm-log-fine-input-delay-6" => [CHECK_GRID],
-        ignore = "heavy (check --samples 0 of the 48,373 periods of the predictor's relation, about \
-                  1 min in release); run with `cargo test --test golden -- --ignored`";
+    arm_log_fine_input_delay_6: "arm-log-fine-input-delay-6" => [ODE, RAPIER, CHECK_GRID],
+        ignore = "heavy (two runs of the predictor, about 20 s each in release with its inner model \
+                  and certificate, and check --samples 0); run with `cargo test --test golden -- --ignored`";
     arm_uniform_fine_strong_delay: "arm-uniform-fine-strong-delay" => [ODE, RAPIER, CHECK_GRID],
         ignore = "heavy (about 6 min in the debug profile: two runs and check --samples 0 of the \
                   312,576-state per-state model); run with `cargo test --test golden -- --ignored`";

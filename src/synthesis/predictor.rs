@@ -13,24 +13,25 @@
 //! `k` pending inputs, each pair's mode advanced on arrival as the closed loop advances it (and
 //! the cycles a repeating sequence completes on the way counted).
 //!
-//! **The rule.** A pair ranks by (cycles completed on its path, most first; modes left in the
+//! **The choice.** A pair ranks by (cycles completed on its path, most first; modes left in the
 //! cycle, fewest first; its worst-case steps-to-go in its mode in the inner model's game),
-//! compared in that order; a pair outside its mode's domain ranks last. The rank of a prediction
-//! is its worst pair's. An input `u` may be sent when the worst rank of the prediction moved by
-//! `u` (each inner state's successors under `u`, modes advanced) is strictly better. It is sound:
-//! the prediction made at the next instant is contained in the moved one (its measured cell is
-//! one of the cells this one was predicted from, and its inner states' newest input is `u`), so
-//! between two instants at which the measured state completes a cycle the rank of the prediction
-//! strictly decreases; it is a finite order, so every mode completes. Requiring every pair's own
-//! steps-to-go to decrease (the inner controller at each predicted state) is a special case,
-//! and far stricter: the cells of a prediction rarely share an input that is progress for each.
+//! compared in that order. The rank of a prediction is its worst pair's. The controller sends the
+//! input whose moved prediction (each inner state's successors under it, modes advanced) has the
+//! best worst rank among the inputs that keep every moved pair in its mode's domain; if there is
+//! none, the run ends with its own outcome (`no_common_input`). The prediction made at the next
+//! instant is contained in the moved one (its measured cell is one of the cells this one was
+//! predicted from, and its inner states' newest input is the one sent), so the plant, when each
+//! input applies, is in a state of the prediction it was chosen for, and stays in the domains.
 //!
-//! It is incomplete: predictions grow with the periods predicted, and a run can meet one from
-//! which no input improves the rank, which is its own outcome. A guarantee from the initial state
-//! needs that never to happen: [`certify`] explores, forward from the initial state, every
-//! configuration (cell, mode, pending inputs) the closed loop can reach under the controller's
-//! own choices, and the predictor is a guarantee exactly when every one has an input to send and
-//! admissible pending inputs. Sees only cell, state and input ids.
+//! **The guarantee** is not the choice's: the worst rank need not decrease at every instant
+//! (requiring it, as a Lyapunov function, proved far too strict: the cells of a prediction rarely
+//! share an input that is progress for each). It is [`certify`]'s: it explores, forward from the
+//! initial state, every configuration (cell, mode, pending inputs) the closed loop can reach under
+//! the controller's choices, and the predictor is a guarantee exactly when every one has an input
+//! to send and admissible pending inputs, and no cycle of configurations completes no cycle of the
+//! specification (then every run meets each waypoint in turn: a finite graph whose edges without
+//! progress form no cycle). Otherwise it is labelled not a guarantee. Sees only cell, state and
+//! input ids.
 
 use std::collections::VecDeque;
 
@@ -52,10 +53,16 @@ pub enum PredictionFailure {
         /// The pending input.
         input: u32,
     },
-    /// No input improves the prediction's rank (module documentation).
+    /// No input keeps every moved predicted pair in its mode's domain (module documentation).
     NoCommonInput {
         /// The number of predicted (state, mode) pairs.
         pairs: usize,
+    },
+    /// The configurations the closed loop can reach contain a cycle that completes no cycle of
+    /// the specification: some run may go round it forever ([`certify`] only).
+    NoProgress {
+        /// Configurations on such cycles (or leading only into them).
+        configurations: usize,
     },
 }
 
@@ -64,7 +71,10 @@ impl PredictionFailure {
     pub fn describe(&self) -> String {
         match self {
             PredictionFailure::NoCommonInput { pairs } => format!(
-                "no input improves the worst of the {pairs} (state, mode) pairs the plant may be in when it applies"
+                "no input keeps in their domains all {pairs} (state, mode) pairs the plant may be in when it applies"
+            ),
+            PredictionFailure::NoProgress { configurations } => format!(
+                "{configurations} reachable configurations lie on cycles that complete no waypoint cycle"
             ),
             PredictionFailure::Inadmissible { cell, input } => {
                 format!("pending input {input} may leave the domain on the way from cell {cell}")
@@ -190,9 +200,9 @@ fn worst(controller: &Controller, pairs: &[(CellId, usize, u32)]) -> Option<Rank
     pairs.iter().map(|p| rank(controller, *p)).max()
 }
 
-/// The input to send now (module documentation): the one whose moved prediction has the best
-/// worst rank, strictly better than the prediction's own, then the smallest |u|, then the
-/// lowest id; with the worst steps-to-go it leads to and the prediction (any input, the
+/// The input to send now (module documentation): among those that keep every moved pair in its
+/// mode's domain, the one whose moved prediction has the best worst rank, then the smallest |u|,
+/// then the lowest id; with the worst steps-to-go it leads to and the prediction (any input, the
 /// smallest, when every path meets the specification first).
 pub fn choose(
     register: &ShiftRegister,
@@ -206,16 +216,17 @@ pub fn choose(
     let n_inputs = register.shape().n_inputs as u32;
     let magnitude = |u: InputId| inputs.input(u).iter().map(|v| v.abs()).fold(0.0, f64::max);
     let by_magnitude = |a: &InputId, b: &InputId| magnitude(*a).total_cmp(&magnitude(*b)).then(a.cmp(b));
-    let Some(now) = worst(controller, &prediction.pairs) else {
+    if worst(controller, &prediction.pairs).is_none() {
         let u = (0..n_inputs).map(InputId).min_by(by_magnitude).unwrap_or(InputId(0));
         return Ok((u, None, prediction));
-    };
+    }
     let best = (0..n_inputs)
         .map(InputId)
         .filter_map(|u| {
             let moved = step(register, controller, &prediction.pairs, u)?;
             let then = worst(controller, &moved).unwrap_or((std::cmp::Reverse(u32::MAX), 0, 0));
-            (then < now && then.2 != u32::MAX).then_some((u, then))
+            // Any input that keeps the moved prediction in its domains; the best rank first.
+            (then.2 != u32::MAX).then_some((u, then))
         })
         .min_by(|a, b| a.1.cmp(&b.1).then(by_magnitude(&a.0, &b.0)));
     match best {
@@ -228,7 +239,8 @@ pub fn choose(
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Certificate {
     /// Whether every reachable configuration has an input to send and admissible pending
-    /// inputs: the predictor is then a guarantee from the initial state.
+    /// inputs, and no cycle of them completes no cycle of the specification: the predictor is
+    /// then a guarantee from the initial state.
     pub holds: bool,
     /// Configurations (cell, mode, pending inputs) explored.
     pub configurations: usize,
@@ -244,7 +256,7 @@ pub struct Certificate {
 }
 
 /// The most configurations [`certify`] explores by default.
-pub const MAX_CONFIGURATIONS: usize = 50_000_000;
+pub const MAX_CONFIGURATIONS: usize = 200_000;
 
 /// The packed key of a configuration: cell, mode, then the pending inputs.
 fn key(cell: CellId, mode: usize, pending: &[InputId], n_inputs: usize) -> u128 {
@@ -254,6 +266,50 @@ fn key(cell: CellId, mode: usize, pending: &[InputId], n_inputs: usize) -> u128 
         k = k * n_inputs as u128 + u128::from(u.0);
     }
     k
+}
+
+/// A configuration on a cycle of `edges` over `n` configurations (or leading only into cycles),
+/// with how many there are; `None` if the graph is acyclic (Kahn's algorithm).
+fn first_on_a_cycle(n: usize, edges: &[(u32, u32)]) -> Option<(u32, usize)> {
+    let mut indegree = vec![0u32; n];
+    let mut out_ptr = vec![0usize; n + 1];
+    for (a, b) in edges {
+        indegree[*b as usize] += 1;
+        out_ptr[*a as usize + 1] += 1;
+    }
+    for i in 0..n {
+        out_ptr[i + 1] += out_ptr[i];
+    }
+    let mut fill = out_ptr.clone();
+    let mut out = vec![0u32; edges.len()];
+    for (a, b) in edges {
+        out[fill[*a as usize]] = *b;
+        fill[*a as usize] += 1;
+    }
+    let mut ready: Vec<u32> = (0..n as u32).filter(|c| indegree[*c as usize] == 0).collect();
+    let mut removed = 0;
+    while let Some(c) = ready.pop() {
+        removed += 1;
+        for next in &out[out_ptr[c as usize]..out_ptr[c as usize + 1]] {
+            indegree[*next as usize] -= 1;
+            if indegree[*next as usize] == 0 {
+                ready.push(*next);
+            }
+        }
+    }
+    let stuck = (0..n as u32).find(|c| indegree[*c as usize] > 0)?;
+    Some((stuck, n - removed))
+}
+
+/// The configuration of a packed key: cell, mode, pending inputs ([`key`]).
+fn unkey(k: u128, n_pending: usize, n_inputs: usize) -> (u32, usize, Vec<u32>) {
+    let mut rest = k;
+    let mut pending = vec![0u32; n_pending];
+    for slot in pending.iter_mut().rev() {
+        *slot = (rest % n_inputs as u128) as u32;
+        rest /= n_inputs as u128;
+    }
+    ((rest / 256) as u32, (rest % 256) as usize, pending)
 }
 
 /// Explores, breadth first from the initial configuration (the initial cell, the mode the closed
@@ -273,7 +329,11 @@ pub fn certify(
         return Err(Error::invalid("delays.input_delay_secs", "too many pending inputs to certify"));
     }
     let relation = register.relation();
-    let mut seen = crate::abstraction::time_delay::state::KeyMap::<()>::default();
+    let n_pending = initial.1.len();
+    let mut ids = crate::abstraction::time_delay::state::KeyMap::<u32>::default();
+    let mut keys: Vec<u128> = Vec::new();
+    // Edges between configurations that complete no cycle of the specification.
+    let mut progress_edges: Vec<(u32, u32)> = Vec::new();
     let mut queue = VecDeque::new();
     let mut certificate = Certificate {
         holds: true,
@@ -284,11 +344,13 @@ pub fn certify(
         certify_secs: 0.0,
     };
     if let Some(mode) = advance(controller, 0, node(register, initial.0, initial.1)) {
-        seen.insert(key(initial.0, mode, initial.1, n_inputs), ());
-        queue.push_back((initial.0, mode, initial.1.to_vec()));
+        let k = key(initial.0, mode, initial.1, n_inputs);
+        ids.insert(k, 0);
+        keys.push(k);
+        queue.push_back((0u32, initial.0, mode, initial.1.to_vec()));
     }
     let task = crate::progress::Task::new("predictor: configurations certified", 0);
-    while let Some((cell, mode, pending)) = queue.pop_front() {
+    while let Some((id, cell, mode, pending)) = queue.pop_front() {
         certificate.configurations += 1;
         if certificate.configurations.is_multiple_of(4096) {
             crate::interrupt::check("the predictor's certificate")?;
@@ -306,22 +368,40 @@ pub fn certify(
         let mut next_pending: Vec<InputId> = pending[1..].to_vec();
         next_pending.push(input);
         for succ in relation.post(cell, pending[0]).iter() {
-            let Some(next_mode) = advance(controller, mode, node(register, succ, &next_pending)) else {
+            let Some((next_mode, wrapped)) =
+                advance_counting(controller, mode, node(register, succ, &next_pending))
+            else {
                 continue;
             };
             let k = key(succ, next_mode, &next_pending, n_inputs);
-            if seen.contains_key(&k) {
-                continue;
+            let next_id = match ids.get(&k) {
+                Some(next_id) => *next_id,
+                None if keys.len() >= max_configurations => {
+                    certificate.holds = false;
+                    certificate.truncated = true;
+                    queue.clear();
+                    break;
+                }
+                None => {
+                    let next_id = keys.len() as u32;
+                    ids.insert(k, next_id);
+                    keys.push(k);
+                    queue.push_back((next_id, succ, next_mode, next_pending.clone()));
+                    next_id
+                }
+            };
+            if !wrapped {
+                progress_edges.push((id, next_id));
             }
-            if seen.len() >= max_configurations {
-                certificate.holds = false;
-                certificate.truncated = true;
-                queue.clear();
-                break;
-            }
-            seen.insert(k, ());
-            queue.push_back((succ, next_mode, next_pending.clone()));
         }
+    }
+    if certificate.holds
+        && let Some(stuck) = first_on_a_cycle(keys.len(), &progress_edges)
+    {
+        certificate.holds = false;
+        let (cell, mode, pending) = unkey(keys[stuck.0 as usize], n_pending, n_inputs);
+        let why = PredictionFailure::NoProgress { configurations: stuck.1 };
+        certificate.failure = Some((cell, mode, pending, why));
     }
     certificate.certify_secs = start.elapsed().as_secs_f64();
     Ok(certificate)

@@ -232,16 +232,14 @@ impl ShiftRegister {
             .collect();
         let post_masks = MaskLists::from_lists(posts.iter().map(Vec::as_slice))?;
         drop(posts);
-        // Per (successor cell, window), its pre cells ascending.
-        let pres: Vec<Vec<u32>> = (0..shape.n_cells)
-            .into_par_iter()
-            .flat_map_iter(|succ| {
-                let mut by_window = vec![Vec::new(); shape.n_windows()];
-                relation.for_each_pre(CellId(succ as u32), |c, a| by_window[a.index()].push(c.0));
-                by_window.iter_mut().for_each(|cells| cells.sort_unstable());
-                by_window
-            })
-            .collect();
+        // Per (window, successor cell), its pre cells ascending: window-major too, since the
+        // games read the lists of one window's frontier cells in ascending order.
+        let mut pres: Vec<Vec<u32>> = vec![Vec::new(); n_pairs];
+        for succ in 0..shape.n_cells {
+            relation
+                .for_each_pre(CellId(succ as u32), |c, a| pres[a.index() * shape.n_cells + succ].push(c.0));
+        }
+        pres.par_iter_mut().for_each(|cells| cells.sort_unstable());
         let pre_masks = MaskLists::from_lists(pres.iter().map(Vec::as_slice))?;
         Ok(ShiftRegister { shape, relation, post_masks, pre_masks })
     }
@@ -265,7 +263,7 @@ impl ShiftRegister {
     /// The cells `c` with `succ ∈ P(c, α)`, as cell masks.
     #[inline]
     pub fn pre_masks(&self, succ: usize, window: usize) -> (&[u32], &[u64]) {
-        self.pre_masks.list(succ * self.shape.n_windows() + window)
+        self.pre_masks.list(window * self.shape.n_cells + succ)
     }
 
     /// Bytes held: the relation's store and the masks.
