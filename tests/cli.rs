@@ -838,6 +838,56 @@ fn paper_eq_17_is_refuted_and_labelled_unsound() {
     assert!(text.contains("UNSOUND"), "{text}");
 }
 
+/// Delays that are not whole periods, exported for an independent checker (the paper's 25
+/// cells, 5 inputs, r = Theta = 1.5 tau, per cell by default): 25 x 5^2 states, each with two
+/// pending inputs and the two lags its period reads; the pieces of a period say where the
+/// input switches; every row shifts the pending inputs (the oldest leaves, the chosen one joins);
+/// the file verifies and `check` finds nothing.
+#[test]
+fn fractional_delays_are_exported_for_an_independent_checker() {
+    let text = std::fs::read_to_string(world("paper-delay-free.toml")).expect("world").replace(
+        "quantizer = { kind = \"uniform\", eta = 0.2 }",
+        "quantizer = { kind = \"uniform\", eta = 1.0 }",
+    ) + "\n[delays]\ninput_delay_secs = 0.3\ndelayed_gain = 0.2\nstate_delay_secs = 0.3\n";
+    let path = write_world("fractional.toml", &text);
+    let export = temp_dir("fractional-export").join("model.json");
+    let out = symbench(&["abstract", arg(&path), "--json", "--export", arg(&export)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(
+        (j["model"].as_str(), j["time_delay"]["segments"].as_str()),
+        (Some("time-delay"), Some("per-cell"))
+    );
+    assert_eq!(
+        (j["time_delay"]["states"].as_u64(), j["time_delay"]["pending_inputs"].as_u64()),
+        (Some(625), Some(2))
+    );
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&export).expect("export")).expect("json");
+    let pieces = e["delays"]["pieces"].as_array().expect("pieces");
+    assert_eq!(pieces.len(), 2, "{pieces:?}");
+    assert_eq!((pieces[0]["input"].as_u64(), pieces[1]["input"].as_u64()), (Some(0), Some(1)));
+    assert!((pieces[0]["to"].as_f64().unwrap_or(0.0) - 0.5).abs() < 1e-9);
+    let states = e["states"].as_array().expect("states");
+    assert!(states.iter().all(|s| s["segments"].as_array().map(Vec::len) == Some(2)));
+    let pending = |id: &serde_json::Value| states[id.as_u64().unwrap_or(0) as usize]["pending"].clone();
+    let rows = e["transitions"].as_array().expect("rows");
+    let listed: usize = rows.iter().map(|r| r[2].as_array().map_or(0, Vec::len)).sum();
+    assert_eq!(Some(listed as u64), j["transitions"].as_u64());
+    for row in rows {
+        let before = pending(&row[0]);
+        let shifted = serde_json::json!([before[1], row[1]]);
+        for succ in row[2].as_array().expect("successors") {
+            assert_eq!(pending(succ), shifted, "{row}");
+        }
+    }
+    let out = symbench(&["verify", arg(&export)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stdout));
+    let out = symbench(&["check", arg(&path), "--samples", "2", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stdout));
+    assert_eq!(json_of(&out)["violations"], 0);
+}
+
 /// An input delay of two periods: the delay-free controller of the same grid and inputs leaves X
 /// on the delayed ODE, the robust baseline has no controller, the delay-aware one meets S.
 #[test]

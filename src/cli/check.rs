@@ -135,8 +135,10 @@ fn print_delay_report(report: &DelayCheckReport) {
             report.periods
         );
     }
+    // Each period stands for every state that takes it, so the states are covered by sampling
+    // the periods, not visited one by one.
     println!(
-        "checked      {} admissible periods (step keys), {} simulations of the delay equation in {:.3} s",
+        "checked      {} admissible periods (step keys, standing for every state that takes one), {} simulations of the delay equation in {:.3} s",
         report.steps_checked, report.simulations, report.check_secs
     );
     println!(

@@ -58,10 +58,20 @@ fn write_document(
     delays: &Delays,
     sound: bool,
 ) -> std::io::Result<()> {
+    // The pieces of a period (THEORY.md 9.11 (c)), so that a checker can replay the switches:
+    // each [start, end] as fractions of tau, the index of the applied input in the state's
+    // pending inputs (oldest first, the chosen input after them) and of the segment read.
+    let steps = model.steps();
+    let pieces: Vec<serde_json::Value> = steps
+        .pieces()
+        .into_iter()
+        .map(|(start, end, input, segment)| serde_json::json!({"from": start, "to": end, "input": input, "segment": segment}))
+        .collect();
     let delays_json = serde_json::json!({
         "input_delay_secs": delays.input_delay_secs,
         "delayed_gain": delays.delayed_gain,
         "state_delay_secs": delays.state_delay_secs,
+        "pieces": pieces,
     });
     writeln!(out, "{{")?;
     writeln!(out, "  \"format\": \"{FORMAT}\",")?;
