@@ -65,11 +65,12 @@ pub fn write_atomically(
 pub const CHECKSUM_ALGORITHM: &str = "fnv1a64";
 
 /// 64-bit FNV-1a, continued from `hash` over `bytes`.
-fn fnv1a64(hash: u64, bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a64(hash: u64, bytes: &[u8]) -> u64 {
     bytes.iter().fold(hash, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x100_0000_01b3))
 }
 
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+/// The 64-bit FNV-1a offset basis: the hash of no bytes.
+pub(crate) const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
 /// What comes before the checksum's hex digits, and after them.
 fn seal_start() -> String {

@@ -4,8 +4,11 @@
 //! never prints; it only counts.
 //!
 //! Work runs on rayon's threads, so the sink is global rather than passed down every call; tasks
-//! are told apart by id, so that concurrent ones (variants of `compare`) each get their own bar.
+//! are told apart by id, so that concurrent ones (variants of `compare`) each get their own bar,
+//! and [`within`] names the work a task belongs to (the variant), so that their bars say whose
+//! they are.
 
+use std::cell::RefCell;
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -21,6 +24,33 @@ pub trait Sink: Send + Sync {
 
 static SINK: OnceLock<Box<dyn Sink>> = OnceLock::new();
 static NEXT_ID: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    /// What the tasks begun on this thread belong to (see [`within`]).
+    static CONTEXT: RefCell<Option<String>> = const { RefCell::new(None) };
+}
+
+/// Runs `work` with the tasks it begins on this thread labelled `context: label` (a task begun
+/// inside a parallel iterator, on another thread, keeps its bare label). Restores the outer
+/// context afterwards, even if `work` panics.
+pub fn within<R>(context: &str, work: impl FnOnce() -> R) -> R {
+    struct Restore(Option<String>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            CONTEXT.with(|c| *c.borrow_mut() = self.0.take());
+        }
+    }
+    let _restore = Restore(CONTEXT.with(|c| c.borrow_mut().replace(context.to_string())));
+    work()
+}
+
+/// `label` with this thread's context, if any.
+fn in_context(label: &str) -> String {
+    CONTEXT.with(|c| match c.borrow().as_deref() {
+        Some(context) => format!("{context}: {label}"),
+        None => label.to_string(),
+    })
+}
 
 /// Installs the sink for the rest of the program; `false` if one was installed before.
 pub fn install(sink: Box<dyn Sink>) -> bool {
@@ -38,7 +68,7 @@ impl Task {
     pub fn new(label: &str, total: u64) -> Task {
         let Some(sink) = SINK.get() else { return Task { id: None } };
         let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
-        sink.begin(id, label, total);
+        sink.begin(id, &in_context(label), total);
         Task { id: Some(id) }
     }
 
@@ -55,5 +85,24 @@ impl Drop for Task {
         if let (Some(id), Some(sink)) = (self.id, SINK.get()) {
             sink.end(id);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tasks_are_labelled_with_their_context_on_this_thread_only() {
+        assert_eq!(in_context("cells"), "cells");
+        within("variant a", || {
+            assert_eq!(in_context("cells"), "variant a: cells");
+            within("b", || assert_eq!(in_context("cells"), "b: cells"));
+            assert_eq!(in_context("cells"), "variant a: cells");
+            std::thread::scope(|s| {
+                s.spawn(|| assert_eq!(in_context("cells"), "cells"));
+            });
+        });
+        assert_eq!(in_context("cells"), "cells");
     }
 }

@@ -1102,7 +1102,10 @@ fn compare_sweeps_keys_and_keeps_the_order() {
         "{}",
         lines[1]
     );
-    assert!(lines[2].starts_with("paper-delay-free,") && lines[2].ends_with(",0"), "{}", lines[2]);
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let violations = header.iter().position(|h| *h == "check_violations").expect("a violations column");
+    assert!(lines[2].starts_with("paper-delay-free,"), "{}", lines[2]);
+    assert_eq!(lines[2].split(',').nth(violations), Some("0"), "{}", lines[2]);
 }
 
 /// `compare --record DIR` writes one recording per variant, named after it.

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::sync::Mutex;
 
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressState, ProgressStyle};
 
 /// One bar per running task.
 struct Bars {
@@ -14,20 +14,58 @@ struct Bars {
     bars: Mutex<HashMap<u64, ProgressBar>>,
 }
 
+/// The longest label shown; a longer one (a variant's name before its stage) keeps its end.
+const LABEL_CHARS: usize = 44;
+
+/// `label` cut to [`LABEL_CHARS`], keeping its start and its end (the variant and the stage).
+fn fitted(label: &str) -> String {
+    let chars: Vec<char> = label.chars().collect();
+    if chars.len() <= LABEL_CHARS {
+        return label.to_string();
+    }
+    let head: String = chars[..LABEL_CHARS / 2 - 1].iter().collect();
+    let tail: String = chars[chars.len() - (LABEL_CHARS / 2 - 1)..].iter().collect();
+    format!("{head}..{tail}")
+}
+
+/// A rate as people read it: `840/s`, `5.3k/s`, `1.2M/s`.
+fn rate(per_sec: f64) -> String {
+    match per_sec {
+        r if !r.is_finite() => "-".to_string(),
+        r if r < 10.0 => format!("{r:.1}/s"),
+        r if r < 1e3 => format!("{r:.0}/s"),
+        r if r < 1e6 => format!("{:.1}k/s", r / 1e3),
+        r => format!("{:.1}M/s", r / 1e6),
+    }
+}
+
+fn style(template: &str, fallback: ProgressStyle) -> ProgressStyle {
+    ProgressStyle::with_template(template)
+        .map(|s| {
+            s.with_key("rate", |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = w.write_str(&rate(state.per_sec()));
+            })
+        })
+        .unwrap_or(fallback)
+}
+
 impl symbench::progress::Sink for Bars {
     fn begin(&self, id: u64, label: &str, total: u64) {
+        // `wide_bar` takes what the terminal's width leaves, so that a line never wraps.
         let bar = if total > 0 {
-            let style =
-                ProgressStyle::with_template("{msg:48} [{bar:30}] {pos}/{len} ({per_sec}, {eta} left)")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar())
-                    .progress_chars("=> ");
+            let style = style("{msg} [{wide_bar}] {pos}/{len} {rate} {eta}", ProgressStyle::default_bar())
+                .progress_chars("=> ");
             ProgressBar::new(total).with_style(style)
         } else {
-            let style = ProgressStyle::with_template("{spinner} {msg:46} {pos} ({per_sec}, {elapsed})")
-                .unwrap_or_else(|_| ProgressStyle::default_spinner());
-            ProgressBar::new_spinner().with_style(style)
+            ProgressBar::new_spinner()
+                .with_style(style("{spinner} {msg} {pos} {rate} {elapsed}", ProgressStyle::default_spinner()))
         };
-        let bar = self.multi.add(bar.with_message(label.to_string()));
+        // Added to the multi-bar before it ticks, or it would draw on its own as well.
+        let bar = self.multi.add(bar.with_message(fitted(label)));
+        if total == 0 {
+            // Work without a known total may advance rarely: the spinner and the time still move.
+            bar.enable_steady_tick(std::time::Duration::from_millis(250));
+        }
         if let Ok(mut bars) = self.bars.lock() {
             bars.insert(id, bar);
         }
@@ -46,6 +84,8 @@ impl symbench::progress::Sink for Bars {
             && let Some(bar) = bars.remove(&id)
         {
             bar.finish_and_clear();
+            // Off the multi-bar too, or its line stays drawn among the running ones.
+            self.multi.remove(&bar);
         }
     }
 }
@@ -57,5 +97,23 @@ pub fn install(machine_output: bool) {
             multi: MultiProgress::new(),
             bars: Mutex::new(HashMap::new()),
         }));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_and_rates_read_at_a_glance() {
+        assert_eq!(rate(5345.7644), "5.3k/s");
+        assert_eq!(rate(12.4), "12/s");
+        assert_eq!(rate(0.25), "0.2/s");
+        assert_eq!(rate(2.5e6), "2.5M/s");
+        assert_eq!(fitted("abstraction: cells"), "abstraction: cells");
+        let long = "arm-log-fine[state.quantizer.eta=0.03,delays.alpha=0.1]: abstraction: cells";
+        let cut = fitted(long);
+        assert_eq!(cut.chars().count(), LABEL_CHARS);
+        assert!(cut.starts_with("arm-log-fine[") && cut.ends_with("abstraction: cells"), "{cut}");
     }
 }

@@ -115,10 +115,15 @@ pub fn cell_hulls(
     // Rounds shrink as the hulls settle; the task counts the cells recomputed.
     let task = crate::progress::Task::new("time-delay model: per-cell hulls (cells recomputed)", 0);
     while !dirty.is_empty() {
-        task.advance(dirty.len() as u64);
         let updates: Vec<Vec<(CellId, Lags)>> = dirty
             .par_iter()
-            .map_init(|| Rk4::new(dim), |rk4, c| contributions(rule, &windows, *c, &ranges[c.index()], rk4))
+            .map_init(
+                || Rk4::new(dim),
+                |rk4, c| {
+                    task.advance(1);
+                    contributions(rule, &windows, *c, &ranges[c.index()], rk4)
+                },
+            )
             .collect::<Result<_>>()?;
         let mut grown = vec![false; ranges.len()];
         for (c, lags) in updates.into_iter().flatten() {

@@ -1,7 +1,11 @@
 //! `compare`: several worlds, and sweeps of world keys over them (`--set key=v1,v2`, several
 //! giving their product), each variant run through abstraction, synthesis and the closed loop on
 //! the same plant (and `check` if asked), as one row per variant in the order asked. Variants run
-//! on a few worker threads at a time, so that at most that many models are in memory at once.
+//! a few at a time, each on a rayon pool of its own (so that its seconds are its own work, not
+//! work stolen from another variant), and at most that many models are in memory at once.
+//! `shard.rs` cuts a sweep into slices for other machines and joins their rows.
+
+pub mod shard;
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -16,6 +20,8 @@ use crate::plant::PlantKind;
 use crate::space::quantize::Quantizer;
 use crate::synthesis::controller::Values;
 use crate::world::{Override, World};
+
+pub use shard::{Shard, Sweep};
 
 /// One variant: a world file with some keys overridden.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,11 +78,15 @@ pub struct CompareParams {
     pub record_dir: Option<PathBuf>,
     /// Variants in progress at once (at least 1).
     pub parallel: usize,
+    /// The slice of the sweep to run ([`Shard::WHOLE`]: all of it).
+    pub shard: Shard,
 }
 
 /// One variant's row.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct CompareRow {
+    /// The variant's 0-based position in the whole sweep (the same in every slice of it).
+    pub index: usize,
     /// The variant's name.
     pub variant: String,
     /// `delay-free` or `time-delay`.
@@ -99,6 +109,8 @@ pub struct CompareRow {
     pub build_secs: f64,
     /// Synthesis seconds.
     pub synth_secs: f64,
+    /// The threads of the variant's own pool, which the build and synthesis seconds were taken on.
+    pub threads: usize,
     /// Nodes winning in the first mode.
     pub winning: usize,
     /// The share of X's volume covered by cells winning in the first mode (for some state).
@@ -171,8 +183,8 @@ pub fn recording_path(dir: &Path, variant: &str) -> PathBuf {
     dir.join(format!("{slug}.rrd"))
 }
 
-/// One variant's row.
-fn row(variant: &Variant, world: &World, params: &CompareParams) -> Result<CompareRow> {
+/// One variant's row; `index` is its position in the sweep.
+fn row(index: usize, variant: &Variant, world: &World, params: &CompareParams) -> Result<CompareRow> {
     let recording = match &params.record_dir {
         Some(dir) => Recording::To(recording_path(dir, &variant.name)),
         None => Recording::Off,
@@ -192,6 +204,7 @@ fn row(variant: &Variant, world: &World, params: &CompareParams) -> Result<Compa
     };
     let controller = s.controller.stats();
     Ok(CompareRow {
+        index,
         variant: variant.name.clone(),
         model: if s.built.time_delay().is_some() { "time-delay" } else { "delay-free" },
         quantizer: quantizer_label(world),
@@ -203,6 +216,7 @@ fn row(variant: &Variant, world: &World, params: &CompareParams) -> Result<Compa
         self_loops: store.self_loops,
         build_secs: s.built.time_delay().map_or(store.build_secs, |m| m.stats().build_secs),
         synth_secs: controller.synth_secs,
+        threads: rayon::current_num_threads(),
         winning: controller.winning_cells,
         winning_share: s
             .controller
@@ -220,14 +234,31 @@ fn row(variant: &Variant, world: &World, params: &CompareParams) -> Result<Compa
     })
 }
 
-/// Validates every variant (a bad key or value fails before anything runs), then runs them,
-/// `params.parallel` at a time; rows come back in the order of `variants`.
+/// What `compare` returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Compared {
+    /// The sweep and the slice run.
+    pub sweep: Sweep,
+    /// One row per variant of the slice that ran, in the sweep's order.
+    pub rows: Vec<CompareRow>,
+    /// Variants that were in progress at once.
+    pub at_once: usize,
+    /// The threads of each variant's own pool.
+    pub threads_per_variant: usize,
+    /// The threads of the global pool (`--threads`, else the cores) that the variants share out.
+    pub threads_in_all: usize,
+}
+
+/// Validates every variant of the sweep (a bad key or value fails before anything runs, in every
+/// slice alike), then runs those of `params.shard`, `params.parallel` at a time, each on a pool of
+/// its own with an equal share of the global pool's threads (at least one); rows come back in the
+/// order of `variants`.
 ///
 /// After a stop request ([`crate::interrupt`]) no further variant starts, and the rows are those
 /// of the variants that got as far as their closed loop (one interrupted there has outcome
 /// `interrupted` and no `check` count); the variants stopped earlier have none. Without a
-/// request every variant has its row.
-pub fn compare(variants: &[Variant], params: &CompareParams) -> Result<Vec<CompareRow>> {
+/// request every variant of the slice has its row.
+pub fn compare(variants: &[Variant], params: &CompareParams) -> Result<Compared> {
     if variants.is_empty() {
         return Err(Error::invalid("compare", "needs at least one world"));
     }
@@ -236,35 +267,79 @@ pub fn compare(variants: &[Variant], params: &CompareParams) -> Result<Vec<Compa
     if let Some(dir) = &params.record_dir {
         std::fs::create_dir_all(dir).map_err(|source| Error::Write { file: dir.clone(), source })?;
     }
+    if params.shard.count() > variants.len() {
+        return Err(Error::invalid(
+            "--shard",
+            format!(
+                "{}: the sweep has {} variant{}, so N must be at most {}: a slice would be empty",
+                params.shard,
+                variants.len(),
+                if variants.len() == 1 { "" } else { "s" },
+                variants.len()
+            ),
+        ));
+    }
+    let positions: Vec<usize> = params.shard.positions(variants.len()).collect();
+    let at_once = params.parallel.clamp(1, positions.len().max(1));
+    let threads_in_all = rayon::current_num_threads();
+    let threads_per_variant = (threads_in_all / at_once).max(1);
+    let slots = run_slots(variants, &worlds, &positions, params, at_once, threads_per_variant)?;
+    let rows = if crate::interrupt::requested() {
+        rows_done(slots)?
+    } else {
+        slots
+            .into_iter()
+            .map(|r| r.unwrap_or_else(|| Err(Error::invalid("compare", "a variant did not run"))))
+            .collect::<Result<_>>()?
+    };
+    let sweep = Sweep {
+        id: shard::sweep_id(variants, params.plant, params.check),
+        variants: variants.len(),
+        shard: params.shard,
+    };
+    Ok(Compared { sweep, rows, at_once, threads_per_variant, threads_in_all })
+}
+
+/// Runs the variants at `positions`, `at_once` workers each with a pool of `threads` threads;
+/// one slot per position, `None` for a variant that did not start.
+fn run_slots(
+    variants: &[Variant],
+    worlds: &[World],
+    positions: &[usize],
+    params: &CompareParams,
+    at_once: usize,
+    threads: usize,
+) -> Result<Vec<Option<Result<CompareRow>>>> {
     let next = AtomicUsize::new(0);
-    let task = crate::progress::Task::new("compare: variants", variants.len() as u64);
+    let task = crate::progress::Task::new("compare: variants", positions.len() as u64);
     let results: Mutex<Vec<Option<Result<CompareRow>>>> =
-        Mutex::new((0..variants.len()).map(|_| None).collect());
+        Mutex::new((0..positions.len()).map(|_| None).collect());
+    let pools = (0..at_once)
+        .map(|_| rayon::ThreadPoolBuilder::new().num_threads(threads).build())
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(|e| Error::invalid("compare", format!("cannot start a pool of {threads} threads: {e}")))?;
     std::thread::scope(|scope| {
-        for _ in 0..params.parallel.clamp(1, variants.len()) {
+        for pool in &pools {
             scope.spawn(|| {
                 loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    if i >= variants.len() || crate::interrupt::requested() {
+                    let slot = next.fetch_add(1, Ordering::SeqCst);
+                    if slot >= positions.len() || crate::interrupt::requested() {
                         break;
                     }
-                    let result = row(&variants[i], &worlds[i], params);
+                    let i = positions[slot];
+                    let name = &variants[i].name;
+                    let result = pool.install(|| {
+                        crate::progress::within(name, || row(i, &variants[i], &worlds[i], params))
+                    });
                     task.advance(1);
                     if let Ok(mut slots) = results.lock() {
-                        slots[i] = Some(result);
+                        slots[slot] = Some(result);
                     }
                 }
             });
         }
     });
-    let slots = results.into_inner().map_err(|_| Error::invalid("compare", "a variant's worker failed"))?;
-    if crate::interrupt::requested() {
-        return rows_done(slots);
-    }
-    slots
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(Error::invalid("compare", "a variant did not run"))))
-        .collect()
+    results.into_inner().map_err(|_| Error::invalid("compare", "a variant's worker failed"))
 }
 
 /// The rows of the variants that ran, in order, after a stop request: variants that did not

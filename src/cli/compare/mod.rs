@@ -1,0 +1,107 @@
+//! `symbench compare`: several worlds and sweeps of world keys, one row per variant, as an
+//! aligned table (`table.rs`), JSON or CSV (`csv.rs`); `--shard I/N` runs a slice of the sweep
+//! and `--merge` (`merge.rs`) joins the slices' outputs.
+
+mod csv;
+mod json_spans;
+pub mod merge;
+mod table;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use serde_json::json;
+
+use symbench::job::compare::{CompareParams, Compared, Shard, compare, variants};
+use symbench::job::run::{DEFAULT_WORLD, DEFAULT_WORLD_PATH};
+use symbench::world::parse_sweep;
+
+use crate::cli::{Failure, Outcome, PlantChoice, print_json};
+
+/// What `compare` was asked.
+pub struct Args {
+    /// The world files (none: the built-in default world).
+    pub worlds: Vec<PathBuf>,
+    /// `key=v1,v2,...` sweeps.
+    pub sets: Vec<String>,
+    /// The plant.
+    pub plant: PlantChoice,
+    /// Whether to run `check` too.
+    pub check: bool,
+    /// Print JSON.
+    pub json: bool,
+    /// Print CSV.
+    pub csv: bool,
+    /// The table's columns (empty: the default ones).
+    pub columns: Vec<String>,
+    /// One recording per variant in this folder.
+    pub record: Option<PathBuf>,
+    /// Variants in progress at once.
+    pub parallel: usize,
+    /// `I/N`: the slice of the sweep to run.
+    pub shard: Option<String>,
+}
+
+/// Runs the command.
+pub fn run(args: Args) -> Outcome {
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?.unwrap_or(Shard::WHOLE);
+    table::validate(&args.columns)?;
+    let worlds: Vec<(PathBuf, String)> = if args.worlds.is_empty() {
+        vec![(PathBuf::from(DEFAULT_WORLD_PATH), DEFAULT_WORLD.to_string())]
+    } else {
+        args.worlds.iter().map(|p| read(p)).collect::<Result<_, Failure>>()?
+    };
+    let sweeps = args.sets.iter().map(|s| parse_sweep(s)).collect::<Result<Vec<_>, _>>()?;
+    let params = CompareParams {
+        plant: args.plant.kind(),
+        check: args.check,
+        record_dir: args.record,
+        parallel: args.parallel,
+        shard,
+    };
+    let variants = variants(&worlds, &sweeps);
+    let compared = compare(&variants, &params)?;
+    let interrupted = symbench::interrupt::requested();
+    let asked = params.shard.positions(variants.len()).count();
+    if args.json {
+        print_json(&json_of(&compared, params.plant.name(), interrupted.then_some(asked)))?;
+    } else if args.csv {
+        println!("{}", csv::HEADER);
+        for r in &compared.rows {
+            println!("{}", csv::line(r, &compared.sweep));
+        }
+    } else {
+        let keys: Vec<String> = sweeps.iter().map(|(k, _)| k.clone()).collect();
+        table::print(&compared, params.plant.name(), &args.columns, args.check, &keys);
+        if shard != Shard::WHOLE {
+            println!("shard {shard} of sweep {} ({} variants)", compared.sweep.id, compared.sweep.variants);
+        }
+    }
+    if interrupted {
+        // On stderr, so that the CSV and the JSON stay what they are.
+        eprintln!(
+            "interrupted by {}: {} of {} variants have a row",
+            crate::cli::signals::name(),
+            compared.rows.len(),
+            asked
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The JSON object: the plant, the sweep and slice, the rows; `interrupted` and how many
+/// variants the slice asked for when a signal stopped it.
+fn json_of(compared: &Compared, plant: &str, interrupted_of: Option<usize>) -> serde_json::Value {
+    let mut value = json!({ "plant": plant, "sweep": compared.sweep, "rows": compared.rows });
+    if let Some(asked) = interrupted_of {
+        value["interrupted"] = json!(true);
+        value["variants"] = json!(asked);
+    }
+    value
+}
+
+fn read(path: &Path) -> Result<(PathBuf, String), Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| symbench::Error::ReadWorld { file: path.to_path_buf(), source })?;
+    Ok((path.to_path_buf(), text))
+}
