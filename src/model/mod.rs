@@ -5,6 +5,7 @@
 
 pub mod delays;
 pub mod enclosure;
+pub mod expression;
 
 use std::ops::{Add, Mul, Sub};
 
