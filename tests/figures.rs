@@ -1,7 +1,7 @@
 //! `symbench figures --out DIR`: every figure is written as SVG and PNG, non-empty; each PNG
 //! carries the PNG signature and decodes to the figure's size; each SVG parses as XML with an
-//! `<svg>` root of that size and the figure's title in its text; the JSON lists exactly the files
-//! written, with their sizes; nothing temporary is left behind. An `--out` that cannot be a
+//! `<svg>` root of that size and the figure's title in its text, and no raw TeX in any text; the
+//! JSON lists exactly the files written, in figure-number order, with their sizes; nothing temporary is left behind. An `--out` that cannot be a
 //! folder is an error (exit 2) that names it.
 
 mod common;
@@ -11,11 +11,11 @@ use std::path::Path;
 
 use common::*;
 
-/// Every figure: file stem, pixel size, and a phrase of its title.
+/// Every figure in figure-number order: file stem, pixel size, and a phrase of its title.
 const FIGURES: [(&str, u32, u32, &str); 6] = [
     ("fig2-model", 1100, 1180, "Fig. 2"),
-    ("fig5-zoom-model", 1600, 880, "Fig. 5"),
     ("fig3-4-trajectory-input", 1600, 1440, "Figs. 3–4"),
+    ("fig5-zoom-model", 1600, 880, "Fig. 5"),
     ("fig6-7-zoom-trajectory-input", 1700, 880, "Figs. 6–7"),
     ("fig8-zoom-history", 1700, 930, "Fig. 8"),
     ("comparison-quantizers", 1700, 900, "per quantizer"),
@@ -45,6 +45,10 @@ fn check_svg(path: &Path, width: u32, height: u32, title: &str) {
     let texts: Vec<&str> =
         doc.descendants().filter(|n| n.has_tag_name("text")).filter_map(|n| n.text()).collect();
     assert!(texts.iter().any(|t| t.contains(title)), "{}: no text contains {title:?}", path.display());
+    // Raw TeX (T_{0.2,0.2}) would be printed as it is typed.
+    for t in &texts {
+        assert!(!t.contains("_{") && !t.contains('\\'), "{}: raw TeX in {t:?}", path.display());
+    }
     assert!(
         texts.iter().any(|t| t.contains("x1 (rad)") || t.contains("t (s)")),
         "{}: axes unlabelled",
@@ -76,8 +80,12 @@ fn figures_writes_every_figure_as_svg_and_png() {
         .expect("the folder")
         .map(|e| e.expect("an entry").file_name().to_string_lossy().into_owned())
         .collect();
-    listed.sort();
     on_disk.sort();
+    let stems: Vec<String> =
+        listed.iter().map(|f| f.rsplit_once('.').map_or(f.clone(), |(s, _)| s.into())).collect();
+    let in_order: Vec<String> = FIGURES.iter().flat_map(|f| [f.0.to_string(), f.0.to_string()]).collect();
+    assert_eq!(stems, in_order, "listed in figure-number order");
+    listed.sort();
     assert_eq!(listed, on_disk, "exactly the listed files, no temporary ones");
     assert_eq!(report["total_bytes"].as_u64(), Some(files.iter().filter_map(|f| f["bytes"].as_u64()).sum()));
 }

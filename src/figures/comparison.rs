@@ -73,13 +73,13 @@ struct Comparison {
 impl Comparison {
     fn new(runs: &Runs) -> Self {
         let rows = vec![
-            Row::claim("paper: T_{0.2,0.2}(Σ)", "claim · logarithmic η = 0.2, a = 0.4", 25, Some(PAPER_SECS)),
             Row::claim(
-                "paper: T_{0.2,0.2,0.3}(Σ)",
-                "claim for φ = 0.3 · + zoom Λδ = 0.3 in state 13",
-                33,
-                None,
+                "paper: T(Σ), τ = 0.2 s",
+                "claim · logarithmic η = 0.2, a = 0.4",
+                25,
+                Some(PAPER_SECS),
             ),
+            Row::claim("paper: T(Σ) refined", "claim for φ = 0.3 · + zoom Λδ = 0.3 in state 13", 33, None),
             Row::claim(
                 "paper: uniform alternative",
                 "claim for φ = 0.3 · uniform grid (Pola et al.)",
@@ -116,8 +116,9 @@ impl Figure for Comparison {
 
     /// The quantizer comparison (the paper's Section 6 claims against the tool's runs).
     fn draw<DB: Backend>(&self, root: &DrawingArea<DB, Shift>) -> Drawn {
-        let title = "Cells and completion time of S = S1, S1, S2, S1, S1 (φ = 0.48) from (−0.48, 0) per quantizer, ODE plant";
+        let title = "Abstract states and completion time per quantizer: the paper's claims beside the tool's runs on the ODE plant";
         let lines = [
+            "the tool's runs and the paper's first claim: S = S1, S1, S2, S1, S1 (φ = 0.48) from (−0.48, 0); the two claims marked φ = 0.3 are for the alternation S1, S2",
             "grey: the paper's claims (Section 6; dashed: its 11.8 s) · blue: the tool's sound games · orange: the tool's run of the paper's existential plan",
         ];
         let area = titled(root, title, &lines)?;

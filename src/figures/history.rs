@@ -14,7 +14,10 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::Written;
 use super::canvas::{self, Backend, Drawn, Figure, font, titled};
-use super::plane::{self, TRAJECTORY, ZOOM, draw_box, draw_cells, draw_labels};
+use super::label::{self, Clearance, Pixel, PixelBox};
+use super::plane::{
+    self, LABEL_MARGIN, Pixels, Plane, TRAJECTORY, ZOOM, draw_box, draw_cells, draw_states, state_labels,
+};
 use super::runs::PAPER_DELAY_FREE;
 use crate::error::Result;
 use crate::math::{BoxN, Rk4};
@@ -142,8 +145,11 @@ impl HistoryData {
         let mut chart = plane::chart(area, Some("the paper's 25 states; state 1 refined"), &state_set)?;
         draw_box(&mut chart, &self.parent, ZOOM.mix(0.15).filled())?;
         draw_cells(&mut chart, &self.refined, 1, 1.0)?;
-        draw_labels(&mut chart, &self.base, self.base.cell_ids(), 16.0)?;
-        self.draw_history(&mut chart, false)
+        let curve = self.curve();
+        chart.draw_series(LineSeries::new(curve.clone(), TRAJECTORY.stroke_width(3)))?;
+        let labels = state_labels(&chart, &self.base, self.base.cell_ids(), 16.0)?;
+        draw_states(&mut chart, &self.base, &labels, (&[], BLACK.into(), 0.0), &[curve])?;
+        Ok(())
     }
 
     /// State 1 enlarged: its zoom cells, the covering ones shaded, and the history with its knots.
@@ -163,33 +169,66 @@ impl HistoryData {
             draw_box(&mut chart, &self.refined.cell(*id).bounds(), RGBColor(0, 200, 220).mix(0.45).filled())?;
         }
         draw_cells(&mut chart, &self.refined, 2, 1.0)?;
-        draw_labels(&mut chart, &self.refined, zoom.iter().copied(), 15.0)?;
-        self.draw_history(&mut chart, true)
-    }
-
-    /// The history as a curve through its knots, with the ends named when `named`.
-    fn draw_history<DB: Backend>(&self, chart: &mut plane::Plane<'_, DB>, named: bool) -> Drawn {
-        let x0 = self.knots.last().map_or(START, |(_, x)| *x);
-        let steps = 200;
-        let curve = (0..=steps).map(|k| {
-            let t = -THETA_SECS * (1.0 - k as f64 / steps as f64);
-            (self.history.component_at(&x0, t, 0), self.history.component_at(&x0, t, 1))
-        });
-        chart.draw_series(LineSeries::new(curve, TRAJECTORY.stroke_width(3)))?;
-        if !named {
-            return Ok(());
-        }
+        let curve = self.curve();
+        chart.draw_series(LineSeries::new(curve.clone(), TRAJECTORY.stroke_width(3)))?;
         chart
             .draw_series(self.knots.iter().map(|(_, x)| Circle::new((x[0], x[1]), 4, TRAJECTORY.filled())))?;
-        let ends = [
-            (START, format!("ξ0(−{THETA_SECS} s)"), HPos::Left),
-            (x0, "ξ0(0) = x(0)".to_string(), HPos::Right),
-        ];
-        for (x, text, h) in ends {
-            let style = font(16.0).pos(Pos::new(h, VPos::Top));
-            chart.draw_series(std::iter::once(Text::new(text, (x[0], x[1] - 0.006), style)))?;
+        let labels = state_labels(&chart, &self.refined, zoom.iter().copied(), 15.0)?;
+        let taken = draw_states(
+            &mut chart,
+            &self.refined,
+            &labels,
+            (&[], BLACK.into(), 0.0),
+            std::slice::from_ref(&curve),
+        )?;
+        self.name_ends(&mut chart, &curve, &taken)
+    }
+
+    /// The history ξ0 on [-Theta, 0], sampled at 200 instants.
+    fn curve(&self) -> Vec<(f64, f64)> {
+        let x0 = self.knots.last().map_or(START, |(_, x)| *x);
+        let steps = 200;
+        (0..=steps)
+            .map(|k| {
+                let t = -THETA_SECS * (1.0 - k as f64 / steps as f64);
+                (self.history.component_at(&x0, t, 0), self.history.component_at(&x0, t, 1))
+            })
+            .collect()
+    }
+
+    /// Names the history's two ends beside them, off the curve, the cell lines and the `taken`
+    /// labels, inside the frame.
+    fn name_ends<DB: Backend>(
+        &self,
+        chart: &mut Plane<'_, DB>,
+        curve: &[(f64, f64)],
+        taken: &[PixelBox],
+    ) -> Drawn {
+        let pixels = Pixels::of(chart);
+        let x0 = self.knots.last().map_or(START, |(_, x)| *x);
+        let style = font(16.0).pos(Pos::new(HPos::Left, VPos::Top));
+        let lines: Vec<Vec<Pixel>> =
+            std::iter::once(pixels.polyline(curve)).chain(self.cell_lines(&pixels)).collect();
+        let mut taken = taken.to_vec();
+        for (x, text) in [(START, format!("ξ0(−{THETA_SECS} s)")), (x0, "ξ0(0) = x(0)".to_string())] {
+            let (w, h) = chart.plotting_area().estimate_text_size(&text, &style)?;
+            let size = (f64::from(w) + 2.0 * LABEL_MARGIN, f64::from(h) + 2.0 * LABEL_MARGIN);
+            let candidates = label::around_point(pixels.pixel((x[0], x[1])), size, 4.0);
+            let clear = Clearance { frame: pixels.frame(), taken: &taken, hard: &lines, soft: &[] };
+            let Some(at) = label::choose(&candidates, &clear) else { continue };
+            taken.push(at);
+            let corner = pixels.data((at.left + LABEL_MARGIN, at.top + LABEL_MARGIN));
+            chart.draw_series(std::iter::once(Text::new(text, corner, style.clone())))?;
         }
         Ok(())
+    }
+
+    /// The refined partition's cell edges in pixels (labels of the ends stay off them).
+    fn cell_lines(&self, pixels: &Pixels) -> Vec<Vec<Pixel>> {
+        self.refined
+            .cell_ids()
+            .map(|id| pixels.polyline(&plane::outline(&self.refined.cell(id).bounds())))
+            .collect()
     }
 }
 

@@ -8,12 +8,13 @@
 //! built in (`runs.rs`), so the command works from any directory. `runs.rs` computes what the
 //! figures show (models, closed-loop runs) with the library's jobs and knows nothing of drawing;
 //! `canvas.rs` renders a figure to both formats (`typeset.rs` sets the bitmap's text); `plane.rs` holds the state-plane drawing the
-//! figures share; `model.rs` (Figs. 2 and 5), `trajectory.rs` (Figs. 3–4 and 6–7), `history.rs`
+//! figures share, and `label.rs` places its labels where no arrow or trajectory crosses them; `model.rs` (Figs. 2 and 5), `trajectory.rs` (Figs. 3–4 and 6–7), `history.rs`
 //! (Fig. 8) and `comparison.rs` (cells and completion times) each draw one kind of figure.
 
 mod canvas;
 mod comparison;
 mod history;
+mod label;
 mod model;
 mod plane;
 mod runs;
@@ -44,7 +45,8 @@ pub struct Written {
     pub height: u32,
 }
 
-/// What `figures` did: the files, in the order written, and the time it took.
+/// What `figures` did: the files, in the order written (by figure number, SVG before PNG), and
+/// the time it took.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FiguresReport {
     /// The output folder.
@@ -70,7 +72,7 @@ pub fn check_out(out: &Path) -> Result<()> {
 
 /// Computes every figure from the shipped worlds and writes each as SVG and PNG into `out`:
 /// `fig2-model`, `fig3-4-trajectory-input`, `fig5-zoom-model`, `fig6-7-zoom-trajectory-input`,
-/// `fig8-zoom-history` and `comparison-quantizers`.
+/// `fig8-zoom-history` and `comparison-quantizers`, in this order (by figure number).
 pub fn write_all(out: &Path) -> Result<FiguresReport> {
     let start = Instant::now();
     check_out(out)?;
@@ -79,10 +81,15 @@ pub fn write_all(out: &Path) -> Result<FiguresReport> {
     // A stop request during the runs may have cut a closed loop short: draw nothing from it.
     let stop = || crate::interrupt::check("the figures");
     stop()?;
+    // In figure-number order, which is the order `figures` lists them in.
     let mut files = Vec::new();
-    model::write(out, &runs, &mut files)?;
+    model::write_paper(out, &runs, &mut files)?;
     stop()?;
-    trajectory::write(out, &runs, &mut files)?;
+    trajectory::write_paper(out, &runs, &mut files)?;
+    stop()?;
+    model::write_zoom(out, &runs, &mut files)?;
+    stop()?;
+    trajectory::write_zoom(out, &runs, &mut files)?;
     stop()?;
     history::write(out, &mut files)?;
     stop()?;

@@ -10,19 +10,23 @@ use plotters::prelude::*;
 
 use super::Written;
 use super::canvas::{self, Backend, Drawn, Figure, titled};
-use super::plane::{self, ARROW, ZOOM, draw_arrows, draw_box, draw_cells, draw_labels};
+use super::plane::{self, ARROW, ZOOM, draw_box, draw_cells, draw_states, state_labels};
 use super::runs::{ModelData, Runs};
 use crate::error::Result;
 use crate::math::BoxN;
 use crate::space::grid::CellId;
 
-/// Writes Figs. 2 and 5.
-pub(super) fn write(out: &Path, runs: &Runs, files: &mut Vec<Written>) -> Result<()> {
-    canvas::write(out, &PaperModel(&runs.paper_model), files)?;
+/// Writes Fig. 2.
+pub(super) fn write_paper(out: &Path, runs: &Runs, files: &mut Vec<Written>) -> Result<()> {
+    canvas::write(out, &PaperModel(&runs.paper_model), files)
+}
+
+/// Writes Fig. 5.
+pub(super) fn write_zoom(out: &Path, runs: &Runs, files: &mut Vec<Written>) -> Result<()> {
     canvas::write(out, &ZoomModel(&runs.zoom_model), files)
 }
 
-/// Fig. 2: the 25-state model T_{0.2,0.2}(Σ) of `paper-delay-free`.
+/// Fig. 2: the 25-state model T_{0.2,0.2}(Σ) of `paper-delay-free` (tau = 0.2 s, eta = 0.2).
 struct PaperModel<'a>(&'a ModelData);
 
 impl Figure for PaperModel<'_> {
@@ -42,7 +46,7 @@ impl Figure for PaperModel<'_> {
     fn draw<DB: Backend>(&self, root: &DrawingArea<DB, Shift>) -> Drawn {
         let m = self.0;
         let title = format!(
-            "Fig. 2 — the symbolic model T_{{0.2,0.2}}(Σ): {} states and their transitions",
+            "Fig. 2 — the symbolic model T(Σ) for τ = 0.2 s, η = 0.2: {} states and their transitions",
             m.partition.n_cells()
         );
         let counts = format!(
@@ -60,8 +64,14 @@ impl Figure for PaperModel<'_> {
         let mut chart = plane::chart(&area, None, &m.state_set)?;
         draw_box(&mut chart, &m.state_set, BLACK.stroke_width(1))?;
         draw_cells(&mut chart, &m.partition, 1, 1.0)?;
-        draw_arrows(&mut chart, &m.partition, &m.edges, ARROW.mix(0.4).stroke_width(1), 0.03)?;
-        draw_labels(&mut chart, &m.partition, m.partition.cell_ids(), 16.0)?;
+        let labels = state_labels(&chart, &m.partition, m.partition.cell_ids(), 16.0)?;
+        draw_states(
+            &mut chart,
+            &m.partition,
+            &labels,
+            (&m.edges, ARROW.mix(0.4).stroke_width(1), 0.03),
+            &[],
+        )?;
         Ok(())
     }
 }
@@ -100,7 +110,7 @@ impl Figure for ZoomModel<'_> {
         let inner: Vec<(CellId, CellId)> =
             m.edges.iter().copied().filter(|(a, b)| zoom.contains(a) && zoom.contains(b)).collect();
         let title = format!(
-            "Fig. 5 — state 13 refined by the zoom quantizer, Λδ = 0.3: T_{{0.2,0.2,0.3}}(Σ) has {} + {} = {} states",
+            "Fig. 5 — state 13 refined by the zoom quantizer: the model T(Σ) for τ = 0.2 s, η = 0.2, Λδ = 0.3 has {} + {} = {} states",
             m.partition.n_cells() - zoom.len(),
             zoom.len(),
             m.partition.n_cells()
@@ -123,11 +133,12 @@ impl Figure for ZoomModel<'_> {
         }
         draw_cells(&mut left, &m.partition, 1, 1.0)?;
         // Opaque and light: 270 arrows blended would make the PNG large without reading better.
-        draw_arrows(&mut left, &m.partition, &m.edges, RGBColor(165, 185, 232).stroke_width(1), 0.03)?;
-        let grid_ids = m.partition.cell_ids().filter(|c| !zoom.contains(c));
-        draw_labels(&mut left, &m.partition, grid_ids, 15.0)?;
-        draw_labels(&mut left, &m.partition, zoom.iter().copied(), 12.0)?;
         draw_box(&mut left, &parent, ZOOM.stroke_width(2))?;
+        let grid_ids = m.partition.cell_ids().filter(|c| !zoom.contains(c));
+        let mut labels = state_labels(&left, &m.partition, grid_ids, 15.0)?;
+        labels.extend(state_labels(&left, &m.partition, zoom.iter().copied(), 12.0)?);
+        let light = RGBColor(165, 185, 232).stroke_width(1);
+        draw_states(&mut left, &m.partition, &labels, (&m.edges, light, 0.03), &[])?;
 
         let caption = format!(
             "state 13 = [{:.1}, {:.1}]²: its {} zoom cells and the {} arrows among them",
@@ -142,8 +153,8 @@ impl Figure for ZoomModel<'_> {
         );
         let mut right = plane::chart(&panels[1], Some(&caption), &view)?;
         draw_cells(&mut right, &m.partition, 2, 1.0)?;
-        draw_arrows(&mut right, &m.partition, &inner, ARROW.stroke_width(2), 0.018)?;
-        draw_labels(&mut right, &m.partition, zoom.iter().copied(), 16.0)?;
+        let labels = state_labels(&right, &m.partition, zoom.iter().copied(), 16.0)?;
+        draw_states(&mut right, &m.partition, &labels, (&inner, ARROW.stroke_width(2), 0.018), &[])?;
         Ok(())
     }
 }

@@ -136,6 +136,8 @@ pub(super) struct RunData {
     pub waypoints_reached: usize,
     /// For a plan that did not complete S: where it stalled and why, in words.
     pub stall: Option<String>,
+    /// For a run whose input never changed: which and why, in words (a flat input panel).
+    pub constant_input: Option<String>,
 }
 
 /// A waypoint as the controller sees it: its target cells.
@@ -181,6 +183,7 @@ impl RunData {
             }
         }
         let stall = stall_words(&world, &report);
+        let constant_input = constant_input_words(&report);
         Ok(RunData {
             world: world.name.clone(),
             partition: world.partition.clone(),
@@ -194,6 +197,7 @@ impl RunData {
             trace: report.trace,
             waypoints_reached: report.waypoints_reached,
             stall,
+            constant_input,
         })
     }
 
@@ -238,6 +242,32 @@ fn stall_words(world: &World, report: &RunReport<'_>) -> Option<String> {
         inputs.len(),
         stage.label.replace("phi", "φ")
     ))
+}
+
+/// For a run that applied one input throughout, that input and why, in words: the number of
+/// periods, and whether at each of them every admissible input listed a target of the current
+/// waypoint among its successors (for a plan, a tie in its best case of one step, which goes to
+/// the smallest |u|, `Controller::choose`).
+fn constant_input_words(report: &RunReport<'_>) -> Option<String> {
+    let steps: Vec<_> = report.trace.steps.iter().filter(|step| !step.u.is_empty()).collect();
+    let u = steps.first()?.u.clone();
+    if steps.iter().any(|step| step.u != u) {
+        return None;
+    }
+    let u = u.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(", ");
+    let s = &report.synthesized;
+    let system = s.system();
+    let tied = |step: &&crate::sim::Step| {
+        let (Some(cell), Some(stage)) = (step.cell, s.controller.stages.get(step.mode)) else { return false };
+        system.admissible_inputs(cell).all(|i| !system.all_successors(cell, i, |q| !stage.target.contains(q)))
+    };
+    let all_tied = s.controller.kind == SynthesisKind::Plan && steps.iter().all(tied);
+    let why = if all_tied {
+        ": at each, every admissible input lists the current waypoint among its successors, a tie in the plan's best case (one step) that goes to the smallest |u|"
+    } else {
+        ""
+    };
+    Some(format!("flat: u = {u} at all {} periods{why}", steps.len()))
 }
 
 /// `v` with two decimals, without the sign of a negative value that rounds to zero.
