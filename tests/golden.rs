@@ -131,6 +131,10 @@ golden_worlds! {
     arm_uniform_fine_strong_delay: "arm-uniform-fine-strong-delay" => [ODE, RAPIER, CHECK_GRID],
         ignore = "heavy (about 6 min in the debug profile: two runs and check --samples 0 of the \
                   312,576-state per-state model); run with `cargo test --test golden -- --ignored`";
+    arm_log_fine_expression: "arm-log-fine-expression" => [ABSTRACT, SYNTH];
+    arm_log_fine_expression_check: "arm-log-fine-expression" => [CHECK_GRID],
+        ignore = "heavy (check --samples 0 of the expression arm, about 45 s in release: its flows \
+                  run the interpreted program); run with `cargo test --test golden -- --ignored`";
     scots_dcdc: "scots-dcdc" => [ABSTRACT, SYNTH];
     scots_vehicle: "scots-vehicle" => [ABSTRACT, SYNTH];
 }

@@ -91,10 +91,21 @@ fn spread(step_growth: &DMatrix<f64>, radius: &[f64]) -> Vec<f64> {
 /// width (and a little more) before the test: with `h` small enough for `F` to contract, a few
 /// iterations suffice.
 fn apriori_enclosure(dynamics: &dyn Dynamics, x0: &[Interval], u: &[f64], h: f64) -> Option<Vec<Interval>> {
+    apriori_box(x0, h, |e| dynamics.vector_field_enclosure(e, u).ok_or(())).ok().flatten()
+}
+
+/// [`apriori_enclosure`] for any interval extension `field` of the vector field: `Ok(None)` if
+/// the iteration finds no enclosure, `Err` as soon as `field` fails (the expression systems say
+/// where f is undefined).
+pub(crate) fn apriori_box<E>(
+    x0: &[Interval],
+    h: f64,
+    field: impl Fn(&[Interval]) -> std::result::Result<Vec<Interval>, E>,
+) -> std::result::Result<Option<Vec<Interval>>, E> {
     let time = Interval::new(0.0, h);
-    let picard = |e: &[Interval]| -> Option<Vec<Interval>> {
-        let f = dynamics.vector_field_enclosure(e, u)?;
-        Some(x0.iter().zip(&f).map(|(x, fi)| *x + *fi * time).collect())
+    let picard = |e: &[Interval]| -> std::result::Result<Vec<Interval>, E> {
+        let f = field(e)?;
+        Ok(x0.iter().zip(&f).map(|(x, fi)| *x + *fi * time).collect())
     };
     let mut e = picard(x0)?;
     for _ in 0..APRIORI_ITERATIONS {
@@ -107,14 +118,14 @@ fn apriori_enclosure(dynamics: &dyn Dynamics, x0: &[Interval], u: &[f64], h: f64
             .collect();
         let image = picard(&inflated)?;
         if image.iter().any(|i| !i.is_finite()) {
-            return None;
+            return Ok(None);
         }
         if inflated.iter().zip(&image).all(|(outer, inner)| outer.contains(*inner)) {
-            return Some(image);
+            return Ok(Some(image));
         }
         e = image;
     }
-    None
+    Ok(None)
 }
 
 /// Picard iterations before a step counts as too long for an a priori enclosure.

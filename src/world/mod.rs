@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use crate::abstraction::{AbstractionParams, InputSet};
 use crate::check::CheckParams;
 use crate::error::{Error, Result};
+use crate::model::expression::ExpressionSystem;
 use crate::model::{Arm, DcDc, Dynamics, Vehicle};
 use crate::plant::rapier::{ArmPhysics, Rod, arm_plant};
 use crate::plant::{Delays, Plant, PlantKind, divergence_box};
@@ -47,6 +48,8 @@ pub enum System {
     Vehicle(Vehicle),
     /// The DC-DC boost converter of the SCOTS safety benchmark.
     DcDc(DcDc),
+    /// A system written in the world file (`kind = "expression"`).
+    Expression(Box<ExpressionSystem>),
 }
 
 impl Dynamics for System {
@@ -128,6 +131,7 @@ impl System {
             System::Arm(arm) => arm,
             System::Vehicle(vehicle) => vehicle,
             System::DcDc(dcdc) => dcdc,
+            System::Expression(e) => e.as_ref(),
         }
     }
 }
@@ -208,14 +212,19 @@ impl World {
     pub fn parse(text: &str, file: &Path) -> Result<World> {
         let raw: RawWorld = toml::from_str(text).map_err(|e| locate::parse_error(file, text, &e))?;
         let ctx = Ctx::new(file);
-        let system = system::system(&ctx, &raw.system)?;
-        let dynamics = system.dynamics();
-        let sets = sets::sets(&ctx, &raw.state, &raw.input, dynamics)?;
+        let mut system = system::system(&ctx, &raw.system)?;
+        let sets = sets::sets(&ctx, &raw.state, &raw.input, system.dynamics())?;
         let delay_model = schema::RawDelayModel::of(&raw.abstraction, &raw.delays);
-        let abstraction = abstraction::abstraction(&ctx, &raw.abstraction, &sets, dynamics, delay_model)?;
+        let abstraction =
+            abstraction::abstraction(&ctx, &raw.abstraction, &sets, system.dynamics(), delay_model)?;
+        let inputs = sets.inputs.input_ids().map(|u| sets.inputs.input(u));
+        system::prepare_growth(&ctx, &mut system, &sets.partition.domain(), inputs, abstraction.tau_secs)?;
+        let dynamics = system.dynamics();
         let check = abstraction::check(&ctx, &raw.check, abstraction.nominal_substeps)?;
         let simulation = run::simulation(&ctx, &raw.simulation, abstraction.tau_secs)?;
-        let is_arm = matches!(system, System::Arm(_));
+        // The paper's pattern of waypoints (±phi, 0), (0, ±phi) is for the arm's plane, and for
+        // a 2-state system written as expressions (the arm among them).
+        let is_arm = matches!(system, System::Arm(_) | System::Expression(_));
         let spec = match &raw.spec {
             Some(rs) => Some(spec::world_spec(&ctx, rs, &sets.state_set, &sets.partition, is_arm)?),
             None => None,

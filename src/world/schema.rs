@@ -34,6 +34,7 @@ pub(super) enum SystemKind {
     Arm,
     Vehicle,
     Dcdc,
+    Expression,
 }
 
 /// `[system]`: the kind and the parameters of every kind, so that a parameter of another kind is
@@ -50,6 +51,14 @@ pub(super) struct RawSystem {
     pub(super) rl: Option<f64>,
     pub(super) ro: Option<f64>,
     pub(super) vs: Option<f64>,
+    /// `kind = "expression"`: the state components' names.
+    pub(super) states: Option<Vec<String>>,
+    /// `kind = "expression"`: the input components' names.
+    pub(super) inputs: Option<Vec<String>>,
+    /// `kind = "expression"`: named parameters.
+    pub(super) parameters: Option<std::collections::BTreeMap<String, f64>>,
+    /// `kind = "expression"`: f, one expression per state component.
+    pub(super) f: Option<Vec<String>>,
 }
 
 #[derive(Debug, Deserialize)]

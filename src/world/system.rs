@@ -1,11 +1,15 @@
 //! `[system]`: which dynamics a world controls, with its parameters. The arm's `m` and `l` must be
 //! given; the DC-DC converter's default to the SCOTS benchmark ([`DcDc::BENCHMARK`]); the vehicle
-//! has none.
+//! has none; an expression system (`kind = "expression"`) names its `states`, `inputs` and
+//! `parameters` and writes `f`, one expression per state ([`ExpressionSystem`]), whose growth
+//! bound [`prepare_growth`] derives once the domain, the inputs and tau are known.
 
 use super::System;
 use super::context::Ctx;
 use super::schema::{RawSystem, SystemKind};
 use crate::error::Result;
+use crate::math::BoxN;
+use crate::model::expression::{ExpressionError, ExpressionSystem, Names};
 use crate::model::{Arm, DcDc, Vehicle};
 
 /// Validates `[system]`; a parameter of another kind is an error, not silently ignored.
@@ -19,7 +23,26 @@ pub(super) fn system(ctx: &Ctx<'_>, raw: &RawSystem) -> Result<System> {
         ("ro", raw.ro.is_some()),
         ("vs", raw.vs.is_some()),
     ];
+    let expression_keys = [
+        ("states", raw.states.is_some()),
+        ("inputs", raw.inputs.is_some()),
+        ("parameters", raw.parameters.is_some()),
+        ("f", raw.f.is_some()),
+    ];
+    if !matches!(raw.kind, SystemKind::Expression) {
+        let kind = match raw.kind {
+            SystemKind::Arm => "arm",
+            SystemKind::Vehicle => "vehicle",
+            _ => "dcdc",
+        };
+        ctx.only_of_kind("system", kind, &expression_keys)?;
+    }
     match raw.kind {
+        SystemKind::Expression => {
+            ctx.only_of_kind("system", "expression", &arm_keys)?;
+            ctx.only_of_kind("system", "expression", &dcdc_keys)?;
+            expression(ctx, raw).map(|e| System::Expression(Box::new(e)))
+        }
         SystemKind::Vehicle => {
             ctx.only_of_kind("system", "vehicle", &arm_keys)?;
             ctx.only_of_kind("system", "vehicle", &dcdc_keys)?;
@@ -61,5 +84,72 @@ fn dcdc(ctx: &Ctx<'_>, raw: &RawSystem) -> Result<DcDc> {
         rl: positive("rl", raw.rl, d.rl)?,
         ro: positive("ro", raw.ro, d.ro)?,
         vs: positive("vs", raw.vs, d.vs)?,
+    })
+}
+
+/// `kind = "expression"`: the names, then f compiled against them. Errors name the key: the
+/// list whose name is bad, or `system.f[i]` with the expression and the column.
+fn expression(ctx: &Ctx<'_>, raw: &RawSystem) -> Result<ExpressionSystem> {
+    let required = |key: &str, what: &str| {
+        ctx.err(&format!("system.{key}"), format!("required for kind = \"expression\" ({what})"))
+    };
+    let states = raw
+        .states
+        .clone()
+        .ok_or_else(|| required("states", "the state components' names, e.g. [\"x1\", \"x2\"]"))?;
+    let f = raw
+        .f
+        .clone()
+        .ok_or_else(|| required("f", "one expression per state, e.g. [\"x2\", \"-sin(x1) + u\"]"))?;
+    let inputs = raw.inputs.clone().unwrap_or_default();
+    let parameters: Vec<(String, f64)> = raw.parameters.clone().unwrap_or_default().into_iter().collect();
+    // The lists one by one, so that the error names the list that holds the bad name.
+    let lists = [
+        ("system.states", Names { states: states.clone(), ..Names::default() }),
+        ("system.inputs", Names { states: states.clone(), inputs: inputs.clone(), ..Names::default() }),
+        (
+            "system.parameters",
+            Names { states: states.clone(), inputs: inputs.clone(), parameters: parameters.clone() },
+        ),
+    ];
+    for (key, names) in &lists {
+        names.validate().map_err(|e| ctx.err(key, e.message))?;
+    }
+    let names = Names { states, inputs, parameters };
+    ExpressionSystem::new(names, &f).map_err(|e| expression_error(ctx, &f, &e))
+}
+
+/// An [`ExpressionError`] under its key: `system.f[i]` with the expression and the column, or
+/// `system.f` for the shape of the list.
+fn expression_error(ctx: &Ctx<'_>, f: &[String], e: &ExpressionError) -> crate::error::Error {
+    match (e.component, e.column) {
+        (Some(i), Some(column)) => {
+            let text = f.get(i).map_or("", String::as_str);
+            ctx.err(&format!("system.f[{i}]"), format!("\"{text}\", column {column}: {}", e.message))
+        }
+        (Some(i), None) => ctx.err(&format!("system.f[{i}]"), e.message.clone()),
+        _ => ctx.err("system.f", e.message.clone()),
+    }
+}
+
+/// Derives an expression system's growth bound over `domain` for every input (no-op for the
+/// other systems); an error names `system.f[i]`, the expression, the input and the region where
+/// f or its Jacobian is undefined, or says that one period's solutions could not be enclosed.
+pub(super) fn prepare_growth<'a>(
+    ctx: &Ctx<'_>,
+    system: &mut System,
+    domain: &BoxN,
+    inputs: impl Iterator<Item = &'a [f64]>,
+    tau_secs: f64,
+) -> Result<()> {
+    let System::Expression(e) = system else { return Ok(()) };
+    let f = e.sources().to_vec();
+    e.prepare(domain, inputs, tau_secs).map_err(|failure| {
+        let mut error = failure.error.clone();
+        error.message = format!(
+            "{} on {}, lo {:?}, hi {:?} (deriving the growth bound for u = {:?})",
+            error.message, failure.region_is, failure.region.lo, failure.region.hi, failure.input
+        );
+        expression_error(ctx, &f, &error)
     })
 }

@@ -12,6 +12,7 @@
 
 mod parse;
 mod program;
+mod system;
 #[cfg(test)]
 mod tests;
 
@@ -19,6 +20,7 @@ use std::fmt;
 
 pub use parse::SyntaxError;
 pub use program::{Function, JacobianEnclosure, Program};
+pub use system::{ExpressionSystem, GrowthFailure};
 
 /// The names an expression may use, besides the constant `pi` and the functions.
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -37,12 +37,12 @@ pub enum Ast {
     Number(f64),
     /// A name, resolved later.
     Name { name: String, column: usize },
-    /// `-a`.
-    Neg(Box<Ast>),
-    /// `a op b`.
-    Binary { op: BinaryOp, left: Box<Ast>, right: Box<Ast> },
-    /// `a ^ n`.
-    Power { base: Box<Ast>, exponent: i32 },
+    /// `-a`; `column` is the minus sign's.
+    Neg { operand: Box<Ast>, column: usize },
+    /// `a op b`; `column` is the operator's.
+    Binary { op: BinaryOp, left: Box<Ast>, right: Box<Ast>, column: usize },
+    /// `a ^ n`; `column` is the caret's.
+    Power { base: Box<Ast>, exponent: i32, column: usize },
     /// `name(args)`.
     Call { name: String, column: usize, args: Vec<Ast> },
 }
@@ -203,9 +203,10 @@ impl Parser {
                 Token::Symbol('-') => BinaryOp::Sub,
                 _ => return Ok(left),
             };
+            let column = self.column();
             self.at += 1;
             let right = self.product()?;
-            left = Ast::Binary { op, left: Box::new(left), right: Box::new(right) };
+            left = Ast::Binary { op, left: Box::new(left), right: Box::new(right), column };
         }
     }
 
@@ -217,21 +218,24 @@ impl Parser {
                 Token::Symbol('/') => BinaryOp::Div,
                 _ => return Ok(left),
             };
+            let column = self.column();
             self.at += 1;
             let right = self.unary()?;
-            left = Ast::Binary { op, left: Box::new(left), right: Box::new(right) };
+            left = Ast::Binary { op, left: Box::new(left), right: Box::new(right), column };
         }
     }
 
     fn unary(&mut self) -> Result<Ast, SyntaxError> {
+        let column = self.column();
         if self.eat('-') {
-            return Ok(Ast::Neg(Box::new(self.unary()?)));
+            return Ok(Ast::Neg { operand: Box::new(self.unary()?), column });
         }
         self.power()
     }
 
     fn power(&mut self) -> Result<Ast, SyntaxError> {
         let base = self.atom()?;
+        let column = self.column();
         if !self.eat('^') {
             return Ok(base);
         }
@@ -239,7 +243,7 @@ impl Parser {
         if *self.peek() == Token::Symbol('^') {
             return Err(self.error("`a ^ n ^ m` is ambiguous: write (a ^ n) ^ m or a ^ (n m)".into()));
         }
-        Ok(Ast::Power { base: Box::new(base), exponent })
+        Ok(Ast::Power { base: Box::new(base), exponent, column })
     }
 
     /// The exponent: digits, or `(`, an optional `-`, digits, `)`.
@@ -304,7 +308,10 @@ mod tests {
         // -x^2 is -(x^2); a - b - c is (a - b) - c; * binds tighter than +.
         assert_eq!(
             parse("-x^2").expect("valid"),
-            Ast::Neg(Box::new(Ast::Power { base: name("x", 2), exponent: 2 }))
+            Ast::Neg {
+                operand: Box::new(Ast::Power { base: name("x", 2), exponent: 2, column: 3 }),
+                column: 1
+            }
         );
         let Ast::Binary { op: BinaryOp::Sub, left, .. } = parse("a - b - c").expect("valid") else {
             panic!()
@@ -314,7 +321,10 @@ mod tests {
             panic!()
         };
         assert!(matches!(*right, Ast::Binary { op: BinaryOp::Mul, .. }));
-        assert_eq!(parse("x^(-2)").expect("valid"), Ast::Power { base: name("x", 1), exponent: -2 });
+        assert_eq!(
+            parse("x^(-2)").expect("valid"),
+            Ast::Power { base: name("x", 1), exponent: -2, column: 2 }
+        );
         assert_eq!(parse("1.5e-3").expect("valid"), Ast::Number(1.5e-3));
         let Ast::Call { name, args, column } = parse(" max(x, 2)").expect("valid") else { panic!() };
         assert_eq!((name.as_str(), args.len(), column), ("max", 2, 2));

@@ -166,6 +166,10 @@ struct Origin {
 pub struct Program {
     ops: Vec<Op>,
     origins: Vec<Origin>,
+    /// The operations that read no state (constants, inputs and what depends only on them), and
+    /// those that do: a flow computes the first once per period ([`Program::eval_fixed`]).
+    fixed: Vec<u32>,
+    varying: Vec<u32>,
     /// The register of each component of f.
     outputs: Vec<u32>,
     states: usize,
@@ -184,11 +188,13 @@ pub(super) fn compile(asts: &[(Ast, usize)], names: &Names) -> Result<Program, E
     let program = Program {
         ops: c.ops,
         origins: c.origins,
+        fixed: Vec::new(),
+        varying: Vec::new(),
         outputs,
         states: names.states.len(),
         inputs: names.inputs.len(),
     };
-    Ok(program.pruned())
+    Ok(program.pruned().split())
 }
 
 /// The registers an operation reads.
@@ -276,17 +282,17 @@ impl Compiler<'_> {
         Ok(match ast {
             Ast::Number(v) => self.push(Op::Const(*v, Interval::point(*v)), column),
             Ast::Name { name, column } => self.name(name, *column)?,
-            Ast::Neg(a) => {
-                let a = self.node(a, column)?;
-                self.emit(Op::Neg(a), column)
+            Ast::Neg { operand, column } => {
+                let a = self.node(operand, *column)?;
+                self.emit(Op::Neg(a), *column)
             }
-            Ast::Binary { op, left, right } => {
-                let (a, b) = (self.node(left, column)?, self.node(right, column)?);
-                self.emit(Op::Binary(*op, a, b), column)
+            Ast::Binary { op, left, right, column } => {
+                let (a, b) = (self.node(left, *column)?, self.node(right, *column)?);
+                self.emit(Op::Binary(*op, a, b), *column)
             }
-            Ast::Power { base, exponent } => {
-                let a = self.node(base, column)?;
-                self.emit(Op::Power(a, *exponent), column)
+            Ast::Power { base, exponent, column } => {
+                let a = self.node(base, *column)?;
+                self.emit(Op::Power(a, *exponent), *column)
             }
             Ast::Call { name, column, args } => self.call(name, *column, args)?,
         })
@@ -406,6 +412,20 @@ impl Program {
         Program { ops, origins, outputs, ..self }
     }
 
+    /// The program with its operations sorted into those that read a state and those that do not.
+    fn split(mut self) -> Program {
+        let mut varies = vec![false; self.ops.len()];
+        for r in 0..self.ops.len() {
+            varies[r] = matches!(self.ops[r], Op::State(_))
+                || operands(&self.ops[r]).iter().any(|&a| varies[a as usize]);
+        }
+        let (varying, fixed): (Vec<u32>, Vec<u32>) =
+            (0..self.ops.len() as u32).partition(|&r| varies[r as usize]);
+        self.fixed = fixed;
+        self.varying = varying;
+        self
+    }
+
     /// The number of operations (registers) an evaluation writes.
     pub fn len(&self) -> usize {
         self.ops.len()
@@ -441,22 +461,42 @@ impl Program {
 
     /// f(x, u) into `dx`, with `registers` (at least [`Program::len`] long) as scratch.
     pub fn eval(&self, x: &[f64], u: &[f64], dx: &mut [f64], registers: &mut [f64]) {
-        for (r, op) in self.ops.iter().enumerate() {
-            let v = |a: u32| registers[a as usize];
-            registers[r] = match *op {
-                Op::Const(c, _) => c,
-                Op::State(s) => x[s as usize],
-                Op::Input(i) => u[i as usize],
-                Op::Neg(a) => -v(a),
-                Op::Binary(op, a, b) => binary(op, v(a), v(b)),
-                Op::Power(a, n) => v(a).powi(n),
-                Op::Unary(f, a) => f.apply(v(a)),
-                Op::Min(a, b) => v(a).min(v(b)),
-                Op::Max(a, b) => v(a).max(v(b)),
-            };
+        self.eval_fixed(u, registers);
+        self.eval_varying(x, u, dx, registers);
+    }
+
+    /// The registers that read no state, for the input `u`: once per period of a flow.
+    pub fn eval_fixed(&self, u: &[f64], registers: &mut [f64]) {
+        for &r in &self.fixed {
+            registers[r as usize] = self.value(r as usize, &[], u, registers);
+        }
+    }
+
+    /// f(x, u) into `dx`, after [`Program::eval_fixed`] for the same `u`: the same bits as
+    /// [`Program::eval`], each operation computed from the same operands.
+    pub fn eval_varying(&self, x: &[f64], u: &[f64], dx: &mut [f64], registers: &mut [f64]) {
+        for &r in &self.varying {
+            registers[r as usize] = self.value(r as usize, x, u, registers);
         }
         for (d, &o) in dx.iter_mut().zip(&self.outputs) {
             *d = registers[o as usize];
+        }
+    }
+
+    /// Operation `r`'s value from the registers before it.
+    #[inline(always)]
+    fn value(&self, r: usize, x: &[f64], u: &[f64], registers: &[f64]) -> f64 {
+        let v = |a: u32| registers[a as usize];
+        match self.ops[r] {
+            Op::Const(c, _) => c,
+            Op::State(s) => x[s as usize],
+            Op::Input(i) => u[i as usize],
+            Op::Neg(a) => -v(a),
+            Op::Binary(op, a, b) => binary(op, v(a), v(b)),
+            Op::Power(a, n) => v(a).powi(n),
+            Op::Unary(f, a) => f.apply(v(a)),
+            Op::Min(a, b) => v(a).min(v(b)),
+            Op::Max(a, b) => v(a).max(v(b)),
         }
     }
 

@@ -88,7 +88,7 @@ fn undefined_operations_on_a_box_name_the_component_and_column() {
         if jacobian { p.jacobian(x, &[]).map(|_| ()) } else { p.enclose(x, &[]).map(|_| ()) }
     };
     let e = at("2 + 1 / x", &unit, false).expect_err("holds 0");
-    assert_eq!((e.component, e.column), (Some(0), Some(1)));
+    assert_eq!((e.component, e.column), (Some(0), Some(7)), "the column of the division");
     assert!(e.message.contains("division by an interval that holds 0"), "{e}");
     assert!(at("log(x)", &unit, false).expect_err("below 0").message.contains("log"));
     assert!(at("tan(x + 1)", &unit, false).expect_err("a pole").message.contains("pole"));

@@ -1,0 +1,213 @@
+//! An expression system as [`Dynamics`]: the vector field from the compiled program, and a growth
+//! bound derived, not written by hand.
+//!
+//! The growth bound of Reissig, Weber & Rungger (2017, Thm. VIII.5) needs a Metzler matrix `L(u)`
+//! with `L_ii >= sup ∂f_i/∂x_i` and `L_ij >= sup |∂f_i/∂x_j|` over a convex set holding every
+//! solution that starts in the domain, over one sampling period. [`ExpressionSystem::prepare`]
+//! finds that set per input: a box `E` with `D + [0, tau] F(E) ⊆ E` (Picard–Lindelöf, by interval
+//! iteration from the domain `D`), and reads `L(u)` off the interval Jacobian over `E`. The same
+//! interval program gives the enclosures that `integration = "validated"` needs.
+
+use std::collections::HashMap;
+
+use nalgebra::DMatrix;
+
+use super::{ExpressionError, Names, Program, compile};
+use crate::math::interval::Interval;
+use crate::math::{BoxN, Rk4};
+use crate::model::Dynamics;
+use crate::model::enclosure::apriori_box;
+
+/// Registers kept on the stack for [`Dynamics::rhs`]; longer programs use a buffer per thread.
+const STACK_REGISTERS: usize = 64;
+
+thread_local! {
+    static REGISTERS: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A system `x' = f(x, u)` written as expressions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpressionSystem {
+    names: Names,
+    sources: Vec<String>,
+    program: Program,
+    /// `L(u)` per input (keyed by the input's bits), from [`ExpressionSystem::prepare`].
+    growth: HashMap<Vec<u64>, DMatrix<f64>>,
+}
+
+/// Why a growth bound could not be derived: where f (or its Jacobian) is undefined, or that no
+/// enclosure of one period's solutions was found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GrowthFailure {
+    /// The input.
+    pub input: Vec<f64>,
+    /// The region that was being enclosed (the domain, or the box reached from it).
+    pub region: BoxN,
+    /// Which: `the domain` (enclosing one period's solutions from it) or `the box one period
+    /// reaches from the domain` (the Jacobian over it).
+    pub region_is: &'static str,
+    /// Why.
+    pub error: ExpressionError,
+}
+
+fn bits(u: &[f64]) -> Vec<u64> {
+    u.iter().map(|v| v.to_bits()).collect()
+}
+
+fn intervals(b: &BoxN) -> Vec<Interval> {
+    b.lo.iter().zip(&b.hi).map(|(&lo, &hi)| Interval::new(lo, hi)).collect()
+}
+
+fn points(u: &[f64]) -> Vec<Interval> {
+    u.iter().map(|&v| Interval::point(v)).collect()
+}
+
+impl ExpressionSystem {
+    /// Compiles `f` (one expression per state) against the names. The growth bound is derived
+    /// later, by [`ExpressionSystem::prepare`], once the domain, the inputs and tau are known.
+    pub fn new(names: Names, f: &[String]) -> Result<ExpressionSystem, ExpressionError> {
+        let program = compile(f, &names)?;
+        Ok(ExpressionSystem { names, sources: f.to_vec(), program, growth: HashMap::new() })
+    }
+
+    /// The names.
+    pub fn names(&self) -> &Names {
+        &self.names
+    }
+
+    /// The expressions as written.
+    pub fn sources(&self) -> &[String] {
+        &self.sources
+    }
+
+    /// The compiled program.
+    pub fn program(&self) -> &Program {
+        &self.program
+    }
+
+    /// Derives `L(u)` for every input in `inputs`: the interval Jacobian over a box that holds
+    /// every solution from `domain` over `tau_secs`. An error names the input and the region where
+    /// f or its Jacobian is undefined, or says that no such box was found.
+    pub fn prepare<'a>(
+        &mut self,
+        domain: &BoxN,
+        inputs: impl Iterator<Item = &'a [f64]>,
+        tau_secs: f64,
+    ) -> Result<(), Box<GrowthFailure>> {
+        for u in inputs {
+            let l = self.derive_growth(domain, u, tau_secs)?;
+            self.growth.insert(bits(u), l);
+        }
+        Ok(())
+    }
+
+    /// `L(u)` over the solutions from `domain` in one period of `tau_secs`.
+    pub fn derive_growth(
+        &self,
+        domain: &BoxN,
+        u: &[f64],
+        tau_secs: f64,
+    ) -> Result<DMatrix<f64>, Box<GrowthFailure>> {
+        let fail = |region: &BoxN, region_is: &'static str, error: ExpressionError| {
+            Box::new(GrowthFailure { input: u.to_vec(), region: region.clone(), region_is, error })
+        };
+        let (on_domain, on_reach) = ("the domain", "the box one period reaches from the domain");
+        let box_u = points(u);
+        let reach = apriori_box(&intervals(domain), tau_secs, |e| self.program.enclose(e, &box_u))
+            .map_err(|e| fail(domain, on_domain, e))?
+            .ok_or_else(|| {
+                fail(
+                    domain,
+                    on_domain,
+                    ExpressionError {
+                        component: None,
+                        column: None,
+                        message: "no box holds one period's solutions from the domain (the interval iteration did not settle): shorten abstraction.tau_secs or shrink the state set".into(),
+                    },
+                )
+            })?;
+        let region = BoxN::new(reach.iter().map(|i| i.lo).collect(), reach.iter().map(|i| i.hi).collect());
+        let j = self.program.jacobian(&reach, &box_u).map_err(|e| fail(&region, on_reach, e))?;
+        let n = self.names.states.len();
+        Ok(DMatrix::from_fn(n, n, |i, k| match j.jacobian[i][k] {
+            None => 0.0,
+            Some(d) if i == k => d.hi,
+            Some(d) => d.lo.abs().max(d.hi.abs()),
+        }))
+    }
+}
+
+impl Dynamics for ExpressionSystem {
+    fn name(&self) -> &str {
+        "expression"
+    }
+
+    fn state_dim(&self) -> usize {
+        self.names.states.len()
+    }
+
+    fn input_dim(&self) -> usize {
+        self.names.inputs.len()
+    }
+
+    fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let len = self.program.len();
+        if len <= STACK_REGISTERS {
+            let mut registers = [0.0; STACK_REGISTERS];
+            self.program.eval(x, u, dx, &mut registers[..len]);
+        } else {
+            REGISTERS.with(|r| {
+                let mut r = r.borrow_mut();
+                r.resize(len, 0.0);
+                self.program.eval(x, u, dx, &mut r);
+            });
+        }
+    }
+
+    /// RK4 with the operations that read no state (the input's terms) computed once per period,
+    /// not four times per substep: the same bits as the generic RK4 of [`Dynamics::rhs`].
+    fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, rk4: &mut Rk4) {
+        let registers = std::cell::RefCell::new(vec![0.0; self.program.len()]);
+        self.program.eval_fixed(u, &mut registers.borrow_mut());
+        rk4.integrate(
+            |x, dx| self.program.eval_varying(x, u, dx, &mut registers.borrow_mut()),
+            x,
+            duration_secs,
+            substeps,
+        );
+    }
+
+    /// `L(u)` from [`ExpressionSystem::prepare`]. For an input it was not prepared for (none of
+    /// the library's callers asks for one), a matrix of infinities: no growth bound is claimed,
+    /// and every cell's reach box is the whole space.
+    fn growth_matrix(&self, u: &[f64]) -> DMatrix<f64> {
+        let n = self.state_dim();
+        self.growth.get(&bits(u)).cloned().unwrap_or_else(|| DMatrix::from_element(n, n, f64::INFINITY))
+    }
+
+    fn derivative_bound(&self, region: &BoxN, u: &[f64]) -> Option<Vec<f64>> {
+        let f = self.program.enclose(&intervals(region), &points(u)).ok()?;
+        Some(f.iter().map(|i| i.lo.abs().max(i.hi.abs())).collect())
+    }
+
+    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        self.program.enclose(x, &points(u)).ok()
+    }
+
+    /// `x'' = J_f(x) f(x, u)`, from the interval Jacobian and the enclosure of f.
+    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
+        let j = self.program.jacobian(x, &points(u)).ok()?;
+        let row = |gradient: &Vec<Option<Interval>>| {
+            gradient
+                .iter()
+                .zip(&j.values)
+                .filter_map(|(d, f)| d.map(|d| d * *f))
+                .fold(Interval::point(0.0), |sum, term| sum + term)
+        };
+        Some(j.jacobian.iter().map(row).collect())
+    }
+
+    fn parameters(&self) -> Vec<(String, f64)> {
+        self.names.parameters.clone()
+    }
+}

@@ -1,0 +1,87 @@
+//! Systems written in the world file (`system.kind = "expression"`): the arm written as
+//! expressions gives the hand-coded arm's abstraction, its derived growth bound is the
+//! hand-written one within rounding, the checker finds no violation (RK4 with a margin and the
+//! validated mode), and `run` says clearly that it has no plant for it yet.
+
+mod common;
+
+use common::*;
+use symbench::model::{Arm, Dynamics};
+use symbench::world::World;
+
+/// `paper-delay-free` with the arm written as expressions, and `extra` appended to
+/// `[abstraction]`.
+fn expression_paper_world(name: &str, extra: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(world("paper-delay-free.toml")).expect("shipped");
+    let text = text.replace(
+        "kind = \"arm\"\nm = 1.96   # gravity coefficient, 1/s^2\nl = 1.5    # damping coefficient, 1/s\n",
+        "kind = \"expression\"\nstates = [\"x1\", \"x2\"]\ninputs = [\"u\"]\nparameters = { m = 1.96, l = 1.5 }\nf = [\"x2\", \"-m * sin(x1) - l * x2 + u\"]\n",
+    );
+    assert!(text.contains("kind = \"expression\""), "the system block was replaced");
+    let text =
+        text.replace("overflow = \"inadmissible\"\n", &format!("overflow = \"inadmissible\"\n{extra}\n"));
+    write_world(name, &text)
+}
+
+fn abstract_json(world: &std::path::Path) -> serde_json::Value {
+    let out = symbench(&["abstract", arg(world), "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    json_of(&out)
+}
+
+#[test]
+fn the_arm_as_expressions_is_the_arm_abstraction_and_controller() {
+    let expression = expression_paper_world("paper-expression.toml", "");
+    let (a, b) = (abstract_json(&world("paper-delay-free.toml")), abstract_json(&expression));
+    for key in ["cells", "admissible_pairs", "transitions", "self_loops", "sound"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    assert_eq!(b["transitions"], 1831);
+    let synth = |w: &std::path::Path| json_of(&symbench(&["synth", arg(w), "--json"]));
+    let (a, b) = (synth(&world("paper-delay-free.toml")), synth(&expression));
+    assert_eq!(a["winning_cells"], b["winning_cells"]);
+    assert_eq!(a["initial_winning"], b["initial_winning"]);
+}
+
+/// The derived `L(u)`: `[[0, 1], [sup |m cos x1|, -l]]` over one period's reach from the domain,
+/// which holds x1 = 0, so the hand-written `[[0, 1], [|m|, -l]]` up to outward rounding, and
+/// never below it.
+#[test]
+fn the_derived_growth_bound_is_the_hand_written_one_within_rounding() {
+    let world = World::load(&expression_paper_world("paper-growth.toml", "")).expect("valid");
+    let arm = Arm { m: 1.96, l: 1.5 };
+    for id in world.inputs.input_ids() {
+        let u = world.inputs.input(id);
+        let (derived, written) = (world.system.growth_matrix(u), arm.growth_matrix(u));
+        for (d, w) in derived.iter().zip(written.iter()) {
+            assert!(*d >= *w && *d - *w <= 1e-12 * (1.0 + w.abs()), "u = {u:?}: {derived} against {written}");
+        }
+    }
+}
+
+#[test]
+fn the_checker_finds_nothing_with_rk4_and_with_validated_integration() {
+    for (name, extra) in [("paper-rk4.toml", ""), ("paper-validated.toml", "integration = \"validated\"")] {
+        let w = expression_paper_world(name, extra);
+        let out = symbench(&["check", arg(&w), "--samples", "0", "--json"]);
+        assert_eq!(out.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let j = json_of(&out);
+        assert_eq!(j["violations"], 0, "{name}");
+        assert!(j["pairs_checked"].as_u64().expect("pairs") >= 371, "{name}: every admissible pair");
+    }
+    let validated =
+        abstract_json(&expression_paper_world("paper-validated-count.toml", "integration = \"validated\""));
+    assert_eq!(validated["integration"], "validated");
+    let rk4 = abstract_json(&expression_paper_world("paper-rk4-count.toml", ""));
+    let (v, r) = (validated["transitions"].as_u64().expect("n"), rk4["transitions"].as_u64().expect("n"));
+    assert!(v >= r && v <= r + r / 100, "validated {v} against rk4 {r}");
+}
+
+#[test]
+fn run_says_there_is_no_plant_for_an_expression_system_yet() {
+    let w = expression_paper_world("paper-run.toml", "");
+    let out = symbench(&["run", arg(&w), "--plant", "ode"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("system.kind") && err.contains("no plant"), "{err}");
+}
