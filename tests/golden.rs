@@ -136,6 +136,10 @@ golden_worlds! {
         ignore = "heavy (check --samples 0 of the expression arm, about 45 s in release: its flows \
                   run the interpreted program); run with `cargo test --test golden -- --ignored`";
     scots_dcdc: "scots-dcdc" => [ABSTRACT, SYNTH];
+    scots_dcdc_expression: "scots-dcdc-expression" => [ABSTRACT, SYNTH];
+    scots_vehicle_expression: "scots-vehicle-expression" => [ABSTRACT, SYNTH],
+        ignore = "heavy (the vehicle's 4 million pairs through the interpreted program, about 6 s a \
+                  build in release, two builds); run with `cargo test --test golden -- --ignored`";
     scots_vehicle: "scots-vehicle" => [ABSTRACT, SYNTH];
 }
 

@@ -154,6 +154,104 @@ fn key(op: &Op) -> (u8, u64, u64, u64) {
     }
 }
 
+/// An operation as the `f64` evaluation runs it: one flat match (no second dispatch on the
+/// operator or the function, which an interpreter pays for in mispredicted jumps), 16 bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Code {
+    Const(f64),
+    State(u32),
+    Input(u32),
+    Neg(u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    Power(u32, i32),
+    Sin(u32),
+    Cos(u32),
+    Tan(u32),
+    Atan(u32),
+    Exp(u32),
+    Log(u32),
+    Sqrt(u32),
+    Abs(u32),
+    Tanh(u32),
+    Min(u32, u32),
+    Max(u32, u32),
+}
+
+impl Code {
+    /// The operand of a libm function (worth remembering), if this is one.
+    fn transcendental_operand(self) -> Option<u32> {
+        match self {
+            Code::Sin(a)
+            | Code::Cos(a)
+            | Code::Tan(a)
+            | Code::Atan(a)
+            | Code::Exp(a)
+            | Code::Log(a)
+            | Code::Tanh(a) => Some(a),
+            _ => None,
+        }
+    }
+
+    fn of(op: Op) -> Code {
+        match op {
+            Op::Const(c, _) => Code::Const(c),
+            Op::State(s) => Code::State(s),
+            Op::Input(i) => Code::Input(i),
+            Op::Neg(a) => Code::Neg(a),
+            Op::Binary(BinaryOp::Add, a, b) => Code::Add(a, b),
+            Op::Binary(BinaryOp::Sub, a, b) => Code::Sub(a, b),
+            Op::Binary(BinaryOp::Mul, a, b) => Code::Mul(a, b),
+            Op::Binary(BinaryOp::Div, a, b) => Code::Div(a, b),
+            Op::Power(a, n) => Code::Power(a, n),
+            Op::Unary(f, a) => match f {
+                Function::Sin => Code::Sin(a),
+                Function::Cos => Code::Cos(a),
+                Function::Tan => Code::Tan(a),
+                Function::Atan => Code::Atan(a),
+                Function::Exp => Code::Exp(a),
+                Function::Log => Code::Log(a),
+                Function::Sqrt => Code::Sqrt(a),
+                Function::Abs => Code::Abs(a),
+                Function::Tanh => Code::Tanh(a),
+            },
+            Op::Min(a, b) => Code::Min(a, b),
+            Op::Max(a, b) => Code::Max(a, b),
+        }
+    }
+
+    /// The value from the registers before it: the same operations as [`Function::apply`] and
+    /// [`binary`], so the same bits.
+    #[inline(always)]
+    fn value(self, x: &[f64], u: &[f64], registers: &[f64]) -> f64 {
+        let v = |a: u32| registers[a as usize];
+        match self {
+            Code::Const(c) => c,
+            Code::State(s) => x[s as usize],
+            Code::Input(i) => u[i as usize],
+            Code::Neg(a) => -v(a),
+            Code::Add(a, b) => v(a) + v(b),
+            Code::Sub(a, b) => v(a) - v(b),
+            Code::Mul(a, b) => v(a) * v(b),
+            Code::Div(a, b) => v(a) / v(b),
+            Code::Power(a, n) => v(a).powi(n),
+            Code::Sin(a) => v(a).sin(),
+            Code::Cos(a) => v(a).cos(),
+            Code::Tan(a) => v(a).tan(),
+            Code::Atan(a) => v(a).atan(),
+            Code::Exp(a) => v(a).exp(),
+            Code::Log(a) => v(a).ln(),
+            Code::Sqrt(a) => v(a).sqrt(),
+            Code::Abs(a) => v(a).abs(),
+            Code::Tanh(a) => v(a).tanh(),
+            Code::Min(a, b) => v(a).min(v(b)),
+            Code::Max(a, b) => v(a).max(v(b)),
+        }
+    }
+}
+
 /// Where an operation came from, for errors: the component of f and the column.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Origin {
@@ -167,9 +265,10 @@ pub struct Program {
     ops: Vec<Op>,
     origins: Vec<Origin>,
     /// The operations that read no state (constants, inputs and what depends only on them), and
-    /// those that do: a flow computes the first once per period ([`Program::eval_fixed`]).
-    fixed: Vec<u32>,
-    varying: Vec<u32>,
+    /// those that do, as [`Code`] with their target registers: a flow computes the first once
+    /// per period ([`Program::eval_fixed`]).
+    fixed: Vec<(u32, Code)>,
+    varying: Vec<(u32, Code)>,
     /// The register of each component of f.
     outputs: Vec<u32>,
     states: usize,
@@ -421,6 +520,8 @@ impl Program {
         }
         let (varying, fixed): (Vec<u32>, Vec<u32>) =
             (0..self.ops.len() as u32).partition(|&r| varies[r as usize]);
+        let code = |r: &u32| (*r, Code::of(self.ops[*r as usize]));
+        let (fixed, varying) = (fixed.iter().map(code).collect(), varying.iter().map(code).collect());
         self.fixed = fixed;
         self.varying = varying;
         self
@@ -467,36 +568,49 @@ impl Program {
 
     /// The registers that read no state, for the input `u`: once per period of a flow.
     pub fn eval_fixed(&self, u: &[f64], registers: &mut [f64]) {
-        for &r in &self.fixed {
-            registers[r as usize] = self.value(r as usize, &[], u, registers);
+        for &(r, code) in &self.fixed {
+            registers[r as usize] = code.value(&[], u, registers);
         }
     }
 
     /// f(x, u) into `dx`, after [`Program::eval_fixed`] for the same `u`: the same bits as
     /// [`Program::eval`], each operation computed from the same operands.
     pub fn eval_varying(&self, x: &[f64], u: &[f64], dx: &mut [f64], registers: &mut [f64]) {
-        for &r in &self.varying {
-            registers[r as usize] = self.value(r as usize, x, u, registers);
+        for &(r, code) in &self.varying {
+            registers[r as usize] = code.value(x, u, registers);
         }
-        for (d, &o) in dx.iter_mut().zip(&self.outputs) {
-            *d = registers[o as usize];
-        }
+        self.outputs_into(dx, registers);
     }
 
-    /// Operation `r`'s value from the registers before it.
-    #[inline(always)]
-    fn value(&self, r: usize, x: &[f64], u: &[f64], registers: &[f64]) -> f64 {
-        let v = |a: u32| registers[a as usize];
-        match self.ops[r] {
-            Op::Const(c, _) => c,
-            Op::State(s) => x[s as usize],
-            Op::Input(i) => u[i as usize],
-            Op::Neg(a) => -v(a),
-            Op::Binary(op, a, b) => binary(op, v(a), v(b)),
-            Op::Power(a, n) => v(a).powi(n),
-            Op::Unary(f, a) => f.apply(v(a)),
-            Op::Min(a, b) => v(a).min(v(b)),
-            Op::Max(a, b) => v(a).max(v(b)),
+    /// [`Program::eval_varying`] for the calls of one flow, which keep `registers` and `memo`
+    /// (both [`Program::len`] long, `memo` all `None` at first): a function of one argument
+    /// whose argument has the same bits as at the previous call keeps its value instead of
+    /// calling libm again (RK4's second and third stages often share an angle, as the
+    /// hand-written vehicle exploits). The same bits as [`Program::eval`].
+    pub fn eval_varying_memo(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        dx: &mut [f64],
+        registers: &mut [f64],
+        memo: &mut [Option<u64>],
+    ) {
+        for &(r, code) in &self.varying {
+            if let Some(a) = code.transcendental_operand() {
+                let bits = registers[a as usize].to_bits();
+                if memo[r as usize] == Some(bits) {
+                    continue;
+                }
+                memo[r as usize] = Some(bits);
+            }
+            registers[r as usize] = code.value(x, u, registers);
+        }
+        self.outputs_into(dx, registers);
+    }
+
+    fn outputs_into(&self, dx: &mut [f64], registers: &[f64]) {
+        for (d, &o) in dx.iter_mut().zip(&self.outputs) {
+            *d = registers[o as usize];
         }
     }
 

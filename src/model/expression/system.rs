@@ -165,12 +165,17 @@ impl Dynamics for ExpressionSystem {
     }
 
     /// RK4 with the operations that read no state (the input's terms) computed once per period,
-    /// not four times per substep: the same bits as the generic RK4 of [`Dynamics::rhs`].
+    /// not four times per substep, and libm calls on an unchanged argument remembered
+    /// ([`Program::eval_varying_memo`]): the same bits as the generic RK4 of [`Dynamics::rhs`].
     fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, rk4: &mut Rk4) {
-        let registers = std::cell::RefCell::new(vec![0.0; self.program.len()]);
-        self.program.eval_fixed(u, &mut registers.borrow_mut());
+        let len = self.program.len();
+        let scratch = std::cell::RefCell::new((vec![0.0; len], vec![None; len]));
+        self.program.eval_fixed(u, &mut scratch.borrow_mut().0);
         rk4.integrate(
-            |x, dx| self.program.eval_varying(x, u, dx, &mut registers.borrow_mut()),
+            |x, dx| {
+                let (registers, memo) = &mut *scratch.borrow_mut();
+                self.program.eval_varying_memo(x, u, dx, registers, memo)
+            },
             x,
             duration_secs,
             substeps,

@@ -1,6 +1,7 @@
 use super::*;
 use crate::math::SplitMix64;
 use crate::math::interval::Interval;
+use crate::model::expression::ExpressionSystem;
 use crate::model::{Arm, Dynamics};
 
 fn names(states: &[&str], inputs: &[&str], parameters: &[(&str, f64)]) -> Names {
@@ -196,5 +197,24 @@ fn enclosures_and_jacobians_hold_on_random_systems() {
                 }
             }
         }
+    }
+}
+
+/// The flow (state-free operations once per period, libm calls remembered) gives the same bits
+/// as the generic RK4 of `rhs`, on random systems.
+#[test]
+fn the_specialised_flow_is_the_generic_rk4_bit_for_bit() {
+    use crate::math::Rk4;
+    let n = names(&["x1", "x2", "x3"], &["u"], &[("a", 0.7)]);
+    let mut rng = SplitMix64::new(77);
+    for _ in 0..100 {
+        let f: Vec<String> = (0..3).map(|_| random_expression(&mut rng, 3)).collect();
+        let system = ExpressionSystem::new(n.clone(), &f).unwrap_or_else(|e| panic!("{f:?}: {e}"));
+        let x0 = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+        let u = [rng.uniform(-1.0, 1.0)];
+        let (mut fast, mut generic) = (x0, x0);
+        system.flow(&mut fast, &u, 0.2, 7, &mut Rk4::new(3));
+        Rk4::new(3).integrate(|x, dx| system.rhs(x, &u, dx), &mut generic, 0.2, 7);
+        assert_eq!(fast.map(f64::to_bits), generic.map(f64::to_bits), "{f:?}");
     }
 }
