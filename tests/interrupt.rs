@@ -295,6 +295,7 @@ fn recording_input<'a>(
         system: s.system(),
         transitions: s.built.stats().transitions,
         time_delay: None,
+        delays: &world.delays,
         controller: &s.controller,
         sound_abstraction: world.is_sound(),
         trace: &report.trace,

@@ -19,8 +19,10 @@ struct Contents {
     last_batch: BTreeMap<String, usize>,
     /// Boxes per entity (all rows).
     boxes: BTreeMap<String, usize>,
-    /// Labels per entity (all rows).
+    /// Box labels per entity (all rows).
     labels: BTreeMap<String, Vec<String>>,
+    /// Point labels per entity (all rows).
+    point_labels: BTreeMap<String, Vec<String>>,
     text_rows: Vec<String>,
     blueprint_entities: BTreeSet<String>,
     blueprint_activated: bool,
@@ -35,6 +37,7 @@ fn read(path: &Path) -> Contents {
     let positions = rerun::Points2D::descriptor_positions().component;
     let text = rerun::TextLog::descriptor_text().component;
     let box_labels = rerun::Boxes2D::descriptor_labels().component;
+    let point_labels = rerun::Points2D::descriptor_labels().component;
     let document = rerun::TextDocument::descriptor_text().component;
     let mut c = Contents::default();
     for message in messages {
@@ -68,6 +71,12 @@ fn read(path: &Path) -> Contents {
                         .or_default()
                         .extend(batch.iter().map(|t| t.as_str().to_owned()));
                 }
+                for batch in chunk.iter_component::<rerun::components::Text>(point_labels) {
+                    c.point_labels
+                        .entry(entity.clone())
+                        .or_default()
+                        .extend(batch.iter().map(|t| t.as_str().to_owned()));
+                }
                 if let Some(last) = chunk.iter_component::<rerun::components::Position2D>(positions).last() {
                     c.last_batch.insert(entity.clone(), last.len());
                 }
@@ -82,6 +91,96 @@ fn read(path: &Path) -> Contents {
         }
     }
     c
+}
+
+/// One row of an entity as drawn in the state plane: its instant on `step` (`None` when static),
+/// its boxes (centre, half size), points, strips, labels and whether labels are shown.
+#[derive(Debug, Default)]
+struct Drawn {
+    step: Option<i64>,
+    boxes: Vec<([f32; 2], [f32; 2])>,
+    points: Vec<[f32; 2]>,
+    strips: Vec<Vec<[f32; 2]>>,
+    labels: Vec<String>,
+    show_labels: Option<bool>,
+}
+
+impl Drawn {
+    /// Whether `p` lies on what this row draws: inside one of its boxes, or inside the bounding
+    /// box of its strips (`slack` around either, for a label at an edge).
+    fn holds(&self, p: [f32; 2], slack: f32) -> bool {
+        let inside =
+            |lo: [f32; 2], hi: [f32; 2]| (0..2).all(|i| p[i] >= lo[i] - slack && p[i] <= hi[i] + slack);
+        let in_box =
+            self.boxes.iter().any(|(c, h)| inside([c[0] - h[0], c[1] - h[1]], [c[0] + h[0], c[1] + h[1]]));
+        let corners = self.strips.iter().flatten();
+        let lo = corners.clone().fold([f32::INFINITY; 2], |m, q| [m[0].min(q[0]), m[1].min(q[1])]);
+        let hi = corners.fold([f32::NEG_INFINITY; 2], |m, q| [m[0].max(q[0]), m[1].max(q[1])]);
+        in_box || inside(lo, hi)
+    }
+}
+
+/// The state plane's geometry and labels, row by row, per entity.
+fn read_geometry(path: &Path) -> BTreeMap<String, Vec<Drawn>> {
+    use rerun::components::{HalfSize2D, LineStrip2D, Position2D, ShowLabels, Text};
+    let file = std::fs::File::open(path).expect("recording exists");
+    let mut by_row: BTreeMap<(String, rerun::log::RowId), Drawn> = BTreeMap::new();
+    for message in re_log_encoding::DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        let LogMsg::ArrowMsg(store, arrow) = message.expect("decodes") else { continue };
+        let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
+        let entity = chunk.entity_path().to_string();
+        if store.kind() == rerun::StoreKind::Blueprint || !entity.starts_with("/state_space/plane") {
+            continue;
+        }
+        let step = (!chunk.is_static()).then_some(());
+        let row = |component: rerun::ComponentIdentifier| {
+            let rows: Vec<_> = chunk.iter_component_indices("step".into(), component).collect();
+            rows.into_iter().map(|(t, id)| (step.map(|_| t.as_i64()), id)).collect::<Vec<_>>()
+        };
+        macro_rules! each {
+            ($descriptor:expr, $ty:ty, |$d:ident, $batch:ident| $body:expr) => {{
+                let component = $descriptor.component;
+                for ((t, id), $batch) in
+                    row(component).into_iter().zip(chunk.iter_component::<$ty>(component))
+                {
+                    let $d = by_row.entry((entity.clone(), id)).or_default();
+                    $d.step = t;
+                    $body;
+                }
+            }};
+        }
+        each!(rerun::Boxes2D::descriptor_centers(), Position2D, |d, b| d
+            .boxes
+            .extend(b.iter().map(|c| (c.0.0, [0.0; 2]))));
+        each!(
+            rerun::Boxes2D::descriptor_half_sizes(),
+            HalfSize2D,
+            |d, b| for (i, h) in b.iter().enumerate() {
+                if let Some(drawn) = d.boxes.get_mut(i) {
+                    drawn.1 = h.0.0
+                } else {
+                    d.boxes.push(([0.0; 2], h.0.0))
+                }
+            }
+        );
+        each!(rerun::Points2D::descriptor_positions(), Position2D, |d, b| d
+            .points
+            .extend(b.iter().map(|p| p.0.0)));
+        each!(rerun::LineStrips2D::descriptor_strips(), LineStrip2D, |d, b| d
+            .strips
+            .extend(b.iter().map(|s| s.0.iter().map(|v| v.0).collect())));
+        for labels in [rerun::Boxes2D::descriptor_labels(), rerun::Points2D::descriptor_labels()] {
+            each!(labels, Text, |d, b| d.labels.extend(b.iter().map(|t| t.as_str().to_owned())));
+        }
+        for show in [rerun::Boxes2D::descriptor_show_labels(), rerun::Points2D::descriptor_show_labels()] {
+            each!(show, ShowLabels, |d, b| d.show_labels = b.first().map(|s| s.0.0));
+        }
+    }
+    let mut drawn: BTreeMap<String, Vec<Drawn>> = BTreeMap::new();
+    for ((entity, _), row) in by_row {
+        drawn.entry(entity).or_default().push(row);
+    }
+    drawn
 }
 
 fn run_recorded(world_file: &Path, plant: &str, tag: &str) -> (serde_json::Value, std::path::PathBuf) {
@@ -117,12 +216,19 @@ fn small_world_recording_has_every_layer() {
         "/arm/link",
         "/arm/torque",
         "/signals/state/theta",
-        "/signals/input/applied",
+        "/signals/input/commanded",
         "/state_space/plane/state",
     ] {
         assert!(c.on_sim_time.contains(entity), "{entity} not on sim_time");
         assert!(!c.on_step.contains(entity), "{entity} should not carry the step time line");
     }
+    // A delay-free world has no delay line and no delayed term: their series would be a copy of
+    // the commanded input and zeros (issue 28), and there are no pending inputs.
+    for entity in ["/signals/input/applied", "/signals/input/delayed_term", "/signals/pending/1"] {
+        assert!(!c.rows.contains_key(entity), "{entity} logged for a delay-free world");
+    }
+    // The last instant chooses no input; the previous one's reach box and successors stay.
+    assert_eq!(c.rows["/state_space/plane/reach_box"], instants - 1);
     // 60 s at 1 ms: one arm row per physics step, the initial state, and the static styling row.
     assert_eq!(c.rows["/arm/link"], 60_000 + 1 + 1);
     // The 25-cell abstraction is small enough for the static transition graph (Figure 2).
@@ -186,20 +292,26 @@ fn default_world_recording_on_the_rapier_arm() {
 }
 
 /// A run of the time-delay model shows what the controller's state holds: at every instant the
-/// band of the older knot and the sampled states at the knots, and the pending input.
+/// x2 range of the older knot (a bar, not a band over the domain), the sampled states at the
+/// knots, and the pending input in a view of its own; and the delayed signals it has.
 #[test]
 fn time_delay_recording_shows_knots_and_pending_inputs() {
     let (j, path) = run_recorded(&world("arm-log-fine-time-delay.toml"), "ode", "delay");
     assert_eq!(j["simulation"]["spec_met"], true);
     let c = read(&path);
     let instants = j["simulation"]["steps"].as_u64().expect("steps") as usize + 1;
-    // One older knot (Theta = tau): one band per instant.
-    assert_eq!(c.boxes["/state_space/plane/knots/bands"], instants);
+    // One older knot (Theta = tau): one range bar and one label per instant.
+    assert_eq!(c.rows["/state_space/plane/knots/older"], instants);
+    assert!(!c.boxes.contains_key("/state_space/plane/knots/older"), "a bar, not a box over the domain");
     assert_eq!(c.rows["/state_space/plane/knots/samples"], instants);
     assert_eq!(c.rows["/state_space/plane/knots/spline"], instants);
-    assert!(c.on_step.contains("/signals/controller/pending/1"));
-    assert_eq!(c.rows["/signals/controller/pending/1"], instants + 1, "one per instant and the styling");
-    assert!(c.labels["/state_space/plane/knots/bands"].iter().all(|l| l == "knot t - 1 tau"));
+    let knot_labels = &c.point_labels["/state_space/plane/knots/older/label"];
+    assert_eq!(knot_labels.len(), instants);
+    assert!(knot_labels.iter().all(|l| l.starts_with("t - 1 tau: x2 in [")), "{knot_labels:?}");
+    assert!(c.on_step.contains("/signals/pending/1"));
+    assert_eq!(c.rows["/signals/pending/1"], instants + 1, "one per instant and the styling");
+    assert!(c.on_sim_time.contains("/signals/input/applied"));
+    assert!(c.on_sim_time.contains("/signals/input/delayed_term"));
     assert!(c.text_rows.iter().any(|t| t.contains("delay-aware sound controller")), "legend");
     assert!(c.text_rows.iter().any(|t| t.contains("time-delay model relates states")), "graph note");
     assert_eq!(c.boxes["/state_space/plane/partition"], 3721);
@@ -270,6 +382,7 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
         max_cells_drawn: 10,
         guarantee_on_plant: "none: a plan",
         time_delay: None,
+        delays: &world.delays,
         recording_id: None,
     };
     let stats = record(&path, &input).expect("records");
@@ -283,4 +396,54 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
     assert!(c.rows.contains_key("/state_space/plane/trajectory"));
     assert!(c.rows.contains_key("/state_space/plane/current_cell"));
     assert!(c.text_rows.iter().any(|t| t.contains("25 cells, more than 10")), "{:?}", c.text_rows);
+}
+
+/// Every label in the state plane sits on what it names (issue 28). Rerun 0.36.3 draws a
+/// `Boxes2D` label at the mirror image of its box under the plane's (1, -1, 1) scale, so boxes
+/// carry labels for hovering only, and each visible label is a point of `<entity>/label` that
+/// lies on `<entity>`'s boxes or outline at the same instant. The current cell's label names the
+/// cell its box hovers as.
+#[test]
+fn labels_sit_on_what_they_name() {
+    for (world_file, tag) in
+        [("arm-log-fine-time-delay.toml", "labels-delay"), ("paper-zoom-plan.toml", "labels-zoom")]
+    {
+        let (_, path) = run_recorded(&world(world_file), "ode", tag);
+        let checked = assert_labels_on_what_they_name(&path);
+        assert!(checked > 2 * 10, "{world_file}: the current cell's and the waypoints' labels: {checked}");
+    }
+}
+
+/// Checks a recording's labels (`labels_sit_on_what_they_name`); returns the labels checked.
+fn assert_labels_on_what_they_name(path: &Path) -> usize {
+    let drawn = read_geometry(path);
+    for (entity, rows) in &drawn {
+        for row in rows.iter().filter(|r| !r.boxes.is_empty() && !r.labels.is_empty()) {
+            assert_eq!(row.show_labels, Some(false), "{entity} shows box labels, mirrored: {:?}", row.labels);
+        }
+    }
+    let mut checked = 0;
+    for (entity, labels) in drawn.iter().filter(|(e, _)| e.ends_with("/label")) {
+        let parent = &drawn[entity.trim_end_matches("/label")];
+        for label in labels {
+            let named =
+                parent.iter().find(|r| r.step == label.step).expect("the named entity at the same instant");
+            for (p, text) in label.points.iter().zip(&label.labels) {
+                assert!(
+                    named.holds(*p, 1e-4),
+                    "{entity} at step {:?}: {text:?} at {p:?} is off {named:?}",
+                    label.step
+                );
+                checked += 1;
+            }
+        }
+    }
+    let current = &drawn["/state_space/plane/current_cell/label"];
+    assert!(current.len() > 10, "a label per instant: {}", current.len());
+    for label in current {
+        let named =
+            drawn["/state_space/plane/current_cell"].iter().find(|r| r.step == label.step).expect("box");
+        assert_eq!(named.labels, vec![format!("current {}", label.labels[0])]);
+    }
+    checked
 }

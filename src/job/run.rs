@@ -160,6 +160,7 @@ pub fn run_with<'w>(world: &'w World, options: &RunOptions<'_>) -> Result<RunRep
                 controller: &synthesized.controller,
                 sound_abstraction: world.is_sound(),
                 time_delay: synthesized.built.time_delay(),
+                delays: &world.delays,
                 trace: &trace,
                 arm_length_m: world
                     .rod()

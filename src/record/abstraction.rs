@@ -1,11 +1,12 @@
 //! The abstraction at work: the static transition graph (an arrow from q to the q of every
 //! successor the abstraction lists, when it is small enough to read) and, at each sampling
-//! instant, the current cell, the reach box of the chosen input and the successors listed for it.
+//! instant, the current cell with its id, the reach box of the chosen input and the successors
+//! listed for it.
 
-use rerun::{Arrows2D, Color, RecordingStream};
+use rerun::{Arrows2D, RecordingStream};
 
-use super::draw::{boxes, p2, set_instant};
-use super::{Logged, MAX_TRANSITIONS_DRAWN, RecordingInput};
+use super::draw::{boxes, label_points, lower_edge, p2, set_instant, ui};
+use super::{Logged, MAX_TRANSITIONS_DRAWN, RecordingInput, palette};
 use crate::abstraction::InputId;
 use crate::abstraction::time_delay::state::StateId;
 use crate::math::Rk4;
@@ -61,38 +62,27 @@ fn log_graph(rec: &RecordingStream, input: &RecordingInput<'_>, notes: &mut Vec<
         "state_space/plane/transition_graph",
         &Arrows2D::from_vectors(vectors)
             .with_origins(origins)
-            .with_colors([Color::from_unmultiplied_rgba(150, 150, 255, 60)])
+            .with_colors([palette::TRANSITIONS.color()])
             .with_radii([0.002]),
     )?;
     Ok(transitions_drawn)
 }
 
-/// The current cell, its reach box and its successors at one instant; what does not exist at
-/// this instant (no cell, or no input chosen) is cleared, so that the last one does not linger.
+const CURRENT_CELL: &str = "state_space/plane/current_cell";
+
+/// The current cell, its reach box and its successors at one instant. Without a cell (the state
+/// left the domain) the current cell is cleared. Only a run's last instant chooses no input
+/// (every stop does), and there the previous instant's reach box and successors stay: they show
+/// where the abstraction said the state would land, in the view that opens at the end (issue 28).
 fn log_step(rec: &RecordingStream, input: &RecordingInput<'_>, step: &Step, rk4: &mut Rk4) -> Logged {
     let Some(cell) = step.cell else {
-        for e in
-            ["state_space/plane/current_cell", "state_space/plane/reach_box", "state_space/plane/successors"]
-        {
-            rec.log(e, &rerun::Clear::flat())?;
-        }
+        rec.log(CURRENT_CELL, &rerun::Clear::recursive())?;
         return Ok(());
     };
     let partition = input.over.partition();
     let c = partition.cell(cell);
-    rec.log(
-        "state_space/plane/current_cell",
-        &boxes([c.bounds()])
-            .with_colors([Color::from_rgb(255, 230, 0)])
-            .with_radii([0.006])
-            .with_labels([cell.0.to_string()])
-            .with_draw_order(15.0),
-    )?;
-    let Some(input_id) = step.input else {
-        rec.log("state_space/plane/reach_box", &rerun::Clear::flat())?;
-        rec.log("state_space/plane/successors", &rerun::Clear::flat())?;
-        return Ok(());
-    };
+    log_current_cell(rec, &c.bounds(), cell)?;
+    let Some(input_id) = step.input else { return Ok(()) };
     let reach = match (input.time_delay, step.state) {
         (Some(model), Some(state)) => match model.step(StateId(state), input_id) {
             Some(cached) => cached.reach.clone(),
@@ -102,16 +92,38 @@ fn log_step(rec: &RecordingStream, input: &RecordingInput<'_>, step: &Step, rk4:
     };
     rec.log(
         "state_space/plane/reach_box",
-        &boxes([reach]).with_colors([Color::from_rgb(255, 140, 0)]).with_radii([0.005]).with_draw_order(16.0),
+        &boxes([reach]).with_colors([palette::REACH_BOX.color()]).with_radii([ui(2.0)]).with_draw_order(16.0),
     )?;
     let node = step.state.map_or(cell, CellId);
     let succ = input.successor_cells(node, input_id);
     rec.log(
         "state_space/plane/successors",
         &boxes(succ.iter().map(|s| partition.cell(*s).bounds()))
-            .with_colors([Color::from_rgb(255, 0, 255)])
-            .with_radii([0.003])
+            .with_colors([palette::SUCCESSORS.color()])
+            .with_radii([ui(1.2)])
             .with_draw_order(14.0),
+    )?;
+    Ok(())
+}
+
+/// The current cell's outline, with "current cell N" on hover, and "cell N" shown below it by a
+/// point on its lower edge (`label_points`: a box's own label would be drawn at its mirror
+/// image).
+fn log_current_cell(rec: &RecordingStream, bounds: &crate::math::BoxN, cell: CellId) -> Logged {
+    let colour = palette::CURRENT_CELL.color();
+    rec.log(
+        CURRENT_CELL,
+        &boxes([bounds.clone()])
+            .with_colors([colour])
+            .with_radii([ui(3.0)])
+            .with_labels([format!("current cell {}", cell.0)])
+            .with_show_labels(false)
+            .with_draw_order(15.0),
+    )?;
+    rec.log(
+        format!("{CURRENT_CELL}/label"),
+        &label_points(vec![lower_edge(bounds)], [format!("cell {}", cell.0)], colour, ui(1.0))
+            .with_draw_order(31.0),
     )?;
     Ok(())
 }

@@ -1,30 +1,15 @@
-//! What the controller makes of the partition: the waypoint targets (one colour and one label per
-//! distinct waypoint), the cells winning in no mode, and the current mode's winning domain shaded
-//! by worst-case steps to go, redrawn at every mode change. Like the cells, none of it is drawn
-//! when the partition is too large.
+//! What the controller makes of the partition: the waypoint targets (the outline of each distinct
+//! waypoint's cells, with its label), the cells winning in no mode, and the current mode's
+//! winning domain shaded by worst-case steps to go, redrawn at every mode change. Like the cells,
+//! none of it is drawn when the partition is too large. Its colours are the palette's
+//! (`palette.rs`), which the legend states.
 
-use rerun::{Color, Points2D, RecordingStream};
+use rerun::{Points2D, RecordingStream};
 
-use super::draw::{boxes, hairline, log_raster, set_instant};
-use super::{Logged, RecordingInput};
-use crate::space::grid::Cell;
+use super::draw::{log_raster, set_instant, ui, union_outline};
+use super::{Logged, RecordingInput, palette};
+use crate::space::grid::{Cell, CellId};
 use crate::synthesis::controller::{Controller, Stage, Values};
-
-const WAYPOINT_COLOURS: [(u8, u8, u8); 6] =
-    [(255, 99, 71), (65, 105, 225), (255, 215, 0), (186, 85, 211), (0, 206, 209), (255, 140, 0)];
-
-/// A colour from green (0 steps) through yellow to blue (the largest value).
-fn value_colour(v: u32, max: u32, alpha: u8) -> Color {
-    let t = if max == 0 { 0.0 } else { f64::from(v) / f64::from(max) };
-    let (r, g, b) = if t < 0.5 {
-        let s = t / 0.5;
-        (40.0 + 200.0 * s, 200.0, 80.0 - 40.0 * s)
-    } else {
-        let s = (t - 0.5) / 0.5;
-        (240.0 - 190.0 * s, 200.0 - 90.0 * s, 40.0 + 190.0 * s)
-    };
-    Color::from_unmultiplied_rgba(r as u8, g as u8, b as u8, alpha)
-}
 
 /// Draws the waypoint targets and the cells with no controller statically, and the mode domains
 /// at the sampling instants where the mode changes.
@@ -34,7 +19,6 @@ pub(super) fn log(rec: &RecordingStream, input: &RecordingInput<'_>) -> Logged {
     }
     let partition = input.over.partition();
     let cells: Vec<Cell> = partition.cell_ids().map(|id| partition.cell(id)).collect();
-    let thin = hairline(partition);
     let values: Vec<Vec<Option<u32>>> =
         input.controller.stages.iter().map(|s| input.cell_values(&s.value)).collect();
     let targets: Vec<Vec<bool>> = input
@@ -46,56 +30,58 @@ pub(super) fn log(rec: &RecordingStream, input: &RecordingInput<'_>) -> Logged {
             input.cell_values(&Values::WinningSet(s.target.clone())).iter().map(Option::is_some).collect()
         })
         .collect();
-    log_waypoints(rec, input.controller, &targets, &cells, thin)?;
-    log_no_controller(rec, &values, &cells, thin)?;
+    log_waypoints(rec, input, &targets, &cells)?;
+    log_no_controller(rec, input, &values)?;
     log_mode_domains(rec, input, &values)
 }
 
-/// Waypoint targets (per stage, per cell), one colour per distinct waypoint (a safety
-/// controller has none).
+/// Waypoint targets (per stage, per cell), once per distinct waypoint (a safety controller has
+/// none), all in the palette's target colour: the labels tell them apart, and one colour keeps
+/// every other hue free for the current cell, the reach box and the successors (issue 28).
 fn log_waypoints(
     rec: &RecordingStream,
-    controller: &Controller,
+    input: &RecordingInput<'_>,
     targets: &[Vec<bool>],
     cells: &[Cell],
-    thin: f32,
 ) -> Logged {
+    let controller: &Controller = input.controller;
     let mut labels_seen: Vec<&str> = Vec::new();
     for (stage, target) in controller.stages.iter().zip(targets) {
         if controller.safety || labels_seen.contains(&stage.label.as_str()) {
             continue;
         }
-        let colour = WAYPOINT_COLOURS[labels_seen.len() % WAYPOINT_COLOURS.len()];
         labels_seen.push(&stage.label);
-        log_waypoint(rec, stage, target, Color::from_rgb(colour.0, colour.1, colour.2), cells, thin)?;
+        log_waypoint(rec, input, stage, target, cells)?;
     }
     Ok(())
 }
 
-/// One waypoint's target cells, under `state_space/plane/waypoints/<label>`, and its label.
+/// One waypoint's target, under `state_space/plane/waypoints/<label>`, as the outline of the
+/// union of its cells (a dense target's cell outlines would fill in as a block), and its label.
 fn log_waypoint(
     rec: &RecordingStream,
+    input: &RecordingInput<'_>,
     stage: &Stage,
     target_cells: &[bool],
-    colour: Color,
     cells: &[Cell],
-    thin: f32,
 ) -> Logged {
     let target: Vec<&Cell> = cells.iter().filter(|c| target_cells[c.id.index()]).collect();
+    let ids: Vec<CellId> = target.iter().map(|c| c.id).collect();
     let slug: String =
         stage.label.chars().map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' }).collect();
+    let colour = palette::TARGET.color();
     rec.log_static(
         format!("state_space/plane/waypoints/{slug}"),
-        &boxes(target.iter().map(|c| c.bounds()))
+        &union_outline(input.over.partition(), &ids)
             .with_colors([colour])
-            .with_radii([thin * 1.5])
+            .with_radii([ui(2.0)])
             .with_draw_order(3.0),
     )?;
     rec.log_static(
         format!("state_space/plane/waypoints/{slug}/label"),
         &Points2D::new([label_position(&target)])
             .with_colors([colour])
-            .with_radii([thin])
+            .with_radii([ui(1.0)])
             .with_labels([stage.label.clone()])
             .with_show_labels(true)
             .with_draw_order(30.0),
@@ -115,20 +101,22 @@ fn label_position(target: &[&Cell]) -> [f32; 2] {
     [x1 as f32, x2 as f32]
 }
 
-/// Cells with no controller in any mode (per stage, per cell values).
+/// Cells with no controller in any mode (per stage, per cell values), as a static raster fill
+/// under the shading: dense outlines would hide the cells' own grid.
 fn log_no_controller(
     rec: &RecordingStream,
+    input: &RecordingInput<'_>,
     values: &[Vec<Option<u32>>],
-    cells: &[Cell],
-    thin: f32,
 ) -> Logged {
-    let losing = cells.iter().filter(|c| values.iter().all(|v| v[c.id.index()].is_none()));
-    rec.log_static(
+    let losing = |c: CellId| values.iter().all(|v| v[c.index()].is_none());
+    let colour = palette::NO_CONTROLLER.color();
+    log_raster(
+        rec,
         "state_space/plane/no_controller",
-        &boxes(losing.map(|c| c.bounds()))
-            .with_colors([Color::from_unmultiplied_rgba(220, 50, 50, 160)])
-            .with_radii([thin])
-            .with_draw_order(1.5),
+        input.over.partition(),
+        &|c| losing(c).then_some(colour),
+        true,
+        -11.0,
     )?;
     Ok(())
 }
@@ -154,8 +142,9 @@ fn log_mode_domains(
             rec,
             "state_space/plane/controller",
             partition,
-            &|c| value[c.index()].map(|v| value_colour(v, max, 110)),
+            &|c| value[c.index()].map(|v| palette::shading(v, max)),
             false,
+            -10.0,
         )?;
         last_mode = Some(step.mode);
     }

@@ -1,9 +1,9 @@
 //! The drawing helpers the layers share: state-space coordinates as Rerun's 2-D points, boxes,
-//! outlines and the outline width, the rasterised map of a colour per cell, and the sampling
-//! instant on both timelines. It knows the partition's geometry but no layer's colours or entity
-//! paths.
+//! labels for boxes, outlines (of a box, and of a union of cells) and widths in the viewer's points, the
+//! rasterised map of a colour per cell, and the sampling instant on both timelines. It knows the
+//! partition's geometry but no layer's colours or entity paths.
 
-use rerun::{Boxes2D, Color, RecordingStream};
+use rerun::{Boxes2D, Color, LineStrips2D, Points2D, RecordingStream};
 
 use crate::math::BoxN;
 use crate::space::grid::{CellId, Partition};
@@ -29,11 +29,69 @@ pub(super) fn boxes(bs: impl IntoIterator<Item = BoxN>) -> Boxes2D {
     Boxes2D::from_mins_and_sizes(mins, sizes)
 }
 
-/// The width of cell outlines: a fixed share of the domain's widest side, so that outlines stay
-/// thin but visible whatever the units of the state space.
-pub(super) fn hairline(partition: &Partition) -> f32 {
-    let domain = partition.domain();
-    (0.002 * domain.hi.iter().zip(&domain.lo).map(|(h, l)| h - l).fold(0.0, f64::max)) as f32
+/// Visible labels for what a layer draws, carried by points (placed by the caller on what each
+/// label names, for example at [`lower_edge`]). Rerun 0.36.3 draws a `Boxes2D` label without
+/// the plane's (1, -1, 1) mirror, at the mirror image of its box about x2 = 0, while a point's
+/// label follows the transform (issue 28); so boxes keep their labels for hovering only
+/// (`with_show_labels(false)`) and these points show them. The points are `radius` wide, in the
+/// colour of what they name; the viewer draws each label just below its point.
+pub(super) fn label_points(
+    at: Vec<[f32; 2]>,
+    labels: impl IntoIterator<Item = String>,
+    colour: Color,
+    radius: rerun::components::Radius,
+) -> Points2D {
+    Points2D::new(at).with_labels(labels).with_show_labels(true).with_colors([colour]).with_radii([radius])
+}
+
+/// The midpoint of a box's lower edge in the view: a label drawn below it stays clear of the
+/// box's inside, where the cell-id labels at q and the waypoint labels stand.
+pub(super) fn lower_edge(b: &BoxN) -> [f32; 2] {
+    let centre = p2(&b.centre());
+    [centre[0], p2(&b.lo)[1]]
+}
+
+/// The outline of a union of 2-D cells, as one two-point strip per side of a member whose
+/// outer neighbour (looked up just past the side's midpoint) is not a member, or lies outside
+/// the domain. A dense target drawn cell by cell fills in as a solid block (issue 28); the
+/// boundary of the union does not. A side that borders several smaller cells counts as one, by
+/// the neighbour at its midpoint. Outside two dimensions, where the view is a projection, every
+/// member's outline is drawn.
+pub(super) fn union_outline(partition: &Partition, members: &[CellId]) -> LineStrips2D {
+    let member = |c: CellId| members.binary_search(&c).is_ok();
+    let mut strips: Vec<Vec<[f32; 2]>> = Vec::new();
+    for &id in members {
+        let b = partition.cell(id).bounds();
+        if partition.dim() != 2 {
+            strips.push(outline(&b));
+            continue;
+        }
+        for (axis, side) in [(0, false), (0, true), (1, false), (1, true)] {
+            let mut outside = b.centre();
+            let step = 1e-6 * (b.hi[axis] - b.lo[axis]).max(f64::MIN_POSITIVE);
+            outside[axis] = if side { b.hi[axis] + step } else { b.lo[axis] - step };
+            if partition.cell_of(&outside).is_some_and(member) {
+                continue;
+            }
+            strips.push(side_of(&b, axis, side));
+        }
+    }
+    LineStrips2D::new(strips)
+}
+
+/// The side of a 2-D box at its lower (`upper` false) or upper bound along `axis`, as two points.
+fn side_of(b: &BoxN, axis: usize, upper: bool) -> Vec<[f32; 2]> {
+    let at = if upper { b.hi[axis] } else { b.lo[axis] } as f32;
+    let other = 1 - axis;
+    let (from, to) = (b.lo[other] as f32, b.hi[other] as f32);
+    if axis == 0 { vec![[at, from], [at, to]] } else { vec![[from, at], [to, at]] }
+}
+
+/// A line's or a point's radius in the viewer's points, whatever the zoom: highlights stay
+/// visible on the smallest cell when the view opens on the whole domain, and a fine grid's
+/// outlines stay hairlines instead of covering the shading (issue 28).
+pub(super) fn ui(points: f32) -> rerun::components::Radius {
+    rerun::components::Radius::new_ui_points(points)
 }
 
 /// Places what is logged next at sampling instant `k`, on both timelines.
@@ -48,13 +106,15 @@ pub(super) fn outline(b: &BoxN) -> Vec<[f32; 2]> {
     vec![lo, [hi[0], lo[1]], hi, [lo[0], hi[1]], lo]
 }
 
-/// A rasterised map of cell colours over the domain, placed in state-space coordinates.
+/// A rasterised map of cell colours over the domain, placed in state-space coordinates and drawn
+/// at `draw_order` (below every outline).
 pub(super) fn log_raster(
     rec: &RecordingStream,
     entity: &str,
     partition: &Partition,
     colour_of: &dyn Fn(CellId) -> Option<Color>,
     static_: bool,
+    draw_order: f32,
 ) -> std::result::Result<(), rerun::RecordingStreamError> {
     let domain = partition.domain();
     let (w1, w2) = (domain.hi[0] - domain.lo[0], domain.hi[1] - domain.lo[1]);
@@ -78,7 +138,7 @@ pub(super) fn log_raster(
         [domain.lo[0] as f32, domain.lo[1] as f32, 0.0],
         [d1 as f32, d2 as f32, 1.0],
     );
-    let image = rerun::Image::from_rgba32(rgba, [nx as u32, ny as u32]).with_draw_order(-10.0);
+    let image = rerun::Image::from_rgba32(rgba, [nx as u32, ny as u32]).with_draw_order(draw_order);
     if static_ {
         rec.log_static(entity, &transform)?;
         rec.log_static(entity, &image)

@@ -4,12 +4,14 @@
 //! It owns the file (written under a temporary name and renamed when complete, or removed when a
 //! stop request abandons it between layers), the limits above
 //! which a layer is summarised instead of drawn, and the order in which the layers are written.
-//! It must not know what any layer draws: each layer's file owns its entity paths, colours and
-//! labels, and reports what it could not draw as a note, which the legend and the event log
-//! carry. The layers, in the order they are written: `partition.rs`, `abstraction.rs`,
-//! `controller.rs`, `trajectory.rs` (the state space), `legend.rs`, `events.rs`, `signals.rs`
-//! and `arm.rs`. `blueprint.rs` lays out the views, `draw.rs` holds the geometry the layers share
-//! and `physics.rs` the physics-rate rows.
+//! It must not know what any layer draws: each layer's file owns its entity paths and labels,
+//! and reports what it could not draw as a note, which the legend and the event log carry. The
+//! state-space layers take their colours from `palette.rs`, the one palette that the legend
+//! states. The layers, in the order they are written: `partition.rs`, `abstraction.rs`,
+//! `controller.rs`, `trajectory.rs`, `delays.rs` (the state space), `legend.rs`, `events.rs`,
+//! `signals.rs` and `arm.rs`. `blueprint.rs` lays out the views, `draw.rs` holds the geometry
+//! the layers share (and places box labels, which Rerun 0.36.3 mirrors) and `physics.rs` the
+//! physics-rate rows.
 //!
 //! Coordinates: the state-space view shows x1 (rad) to the right and x2 (rad/s) upwards (the
 //! `state_space/plane` entity is mirrored, since Rerun's 2-D views point y down); the arm view shows the
@@ -23,6 +25,7 @@ mod delays;
 mod draw;
 mod events;
 mod legend;
+mod palette;
 mod partition;
 mod physics;
 mod signals;
@@ -41,6 +44,7 @@ use crate::abstraction::time_delay::state::StateId;
 use crate::abstraction::{InputId, Overapproximation, TransitionSystem};
 use crate::error::{Error, Result};
 use crate::math::BoxN;
+use crate::model::delays::Delays;
 use crate::output::temporary_path;
 use crate::sim::Trace;
 use crate::synthesis::controller::{Controller, Values};
@@ -71,6 +75,9 @@ pub struct RecordingInput<'a> {
     pub transitions: usize,
     /// The time-delay model, when the controller was synthesized on one.
     pub time_delay: Option<&'a TimeDelayModel>,
+    /// The delays of the world that ran: the signals show the applied input and the delayed
+    /// term only where the world has them.
+    pub delays: &'a Delays,
     /// The controller.
     pub controller: &'a Controller,
     /// Whether the abstraction is sound by construction.
@@ -154,6 +161,12 @@ impl RecordingInput<'_> {
         self.over.partition().n_cells() <= self.max_cells_drawn
     }
 
+    /// Whether the controller's state holds inputs sent but not yet applied (the signals then
+    /// have a view of their own for them).
+    fn has_pending_inputs(&self) -> bool {
+        self.time_delay.is_some_and(|m| m.steps().n_pending > 0)
+    }
+
     /// A stage's steps-to-go per cell: the node's value for the delay-free model; for a
     /// time-delay model the least over the states whose newest knot lies in the cell (the cell is
     /// winning for some history).
@@ -230,7 +243,8 @@ pub fn record(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
 /// Writes the recording to `path`, abandoning it on a stop request beyond the `seen` first ones;
 /// `record` fills in the size and the time.
 fn write(path: &Path, input: &RecordingInput<'_>, seen: u32) -> Result<RecordStats> {
-    let mut builder = RecordingStreamBuilder::new("symbench").with_blueprint(blueprint());
+    let mut builder =
+        RecordingStreamBuilder::new("symbench").with_blueprint(blueprint(input.has_pending_inputs()));
     if let Some(id) = input.recording_id {
         builder = builder.recording_id(id);
     }
@@ -273,7 +287,7 @@ fn log_layers(rec: &RecordingStream, input: &RecordingInput<'_>, seen: u32) -> L
     stop()?;
     events::log(rec, input, &notes)?;
     stop()?;
-    signals::log(rec, input.trace, &rows)?;
+    signals::log(rec, input, &rows)?;
     stop()?;
     arm::log(rec, &rows, input.arm_length_m)?;
     stop()?;

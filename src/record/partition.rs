@@ -3,18 +3,13 @@
 //! its id. It draws the partition alone; what the controller and the abstraction make of a cell
 //! is drawn by their layers, on top.
 
-use rerun::{Color, LineStrips2D, Points2D, RecordingStream};
+use rerun::{LineStrips2D, Points2D, RecordingStream};
 
-use super::draw::{boxes, hairline, outline, p2};
+use super::draw::{boxes, outline, p2, ui};
+use super::palette;
 use super::{Logged, MAX_CELLS_LABELLED, PLANE, RecordingInput};
 use crate::math::BoxN;
 use crate::space::grid::{Cell, Partition};
-
-/// The colour of refined grid cells' outlines and of zoom cells' q (the zoom cells themselves are
-/// drawn darker).
-fn zoom_colour() -> Color {
-    Color::from_rgb(150, 230, 70)
-}
 
 /// Draws the frame and, if the partition is small enough, every cell; returns the cells drawn.
 /// What cannot be shown becomes a note.
@@ -37,12 +32,11 @@ pub(super) fn log(
         return Ok(0);
     }
     let cells: Vec<Cell> = partition.cell_ids().map(|id| partition.cell(id)).collect();
-    let thin = hairline(partition);
-    log_grid_cells(rec, &cells, thin)?;
+    log_grid_cells(rec, &cells)?;
     if !partition.refined().is_empty() {
-        log_zoom(rec, partition, &cells, thin)?;
+        log_zoom(rec, partition, &cells)?;
     }
-    log_q(rec, &cells, thin)?;
+    log_q(rec, &cells)?;
     Ok(n_cells)
 }
 
@@ -53,13 +47,15 @@ fn log_frame(rec: &RecordingStream, state_set: &BoxN, partition: &Partition) -> 
     rec.log_static(PLANE, &rerun::Transform3D::from_scale([1.0, -1.0, 1.0]))?;
     rec.log_static(
         "state_space/plane/state_set",
-        &LineStrips2D::new([outline(state_set)]).with_colors([Color::WHITE]).with_radii([0.006]),
+        &LineStrips2D::new([outline(state_set)])
+            .with_colors([palette::STATE_SET.color()])
+            .with_radii([ui(1.5)]),
     )?;
     rec.log_static(
         "state_space/plane/domain",
         &LineStrips2D::new([outline(&partition.domain())])
-            .with_colors([Color::from_rgb(0, 200, 220)])
-            .with_radii([0.004]),
+            .with_colors([palette::DOMAIN.color()])
+            .with_radii([ui(1.0)]),
     )?;
     Ok(())
 }
@@ -73,39 +69,41 @@ fn cell_label(c: &Cell) -> String {
     }
 }
 
-/// The logarithmic (grid) cells that are not refined, grey.
-fn log_grid_cells(rec: &RecordingStream, cells: &[Cell], thin: f32) -> Logged {
+/// The logarithmic (grid) cells that are not refined, faint grey, their labels shown on hover
+/// only (a box's visible label would sit at its mirror image, `draw::label_points`).
+fn log_grid_cells(rec: &RecordingStream, cells: &[Cell]) -> Logged {
     let grid_cells: Vec<&Cell> = cells.iter().filter(|c| c.zoom_parent.is_none()).collect();
     rec.log_static(
         "state_space/plane/partition",
         &boxes(grid_cells.iter().map(|c| c.bounds()))
-            .with_colors([Color::from_rgb(110, 110, 130)])
+            .with_colors([palette::GRID.color()])
             .with_labels(grid_cells.iter().map(|c| cell_label(c)))
             .with_show_labels(false)
-            .with_radii([thin])
+            .with_radii([ui(0.5)])
             .with_draw_order(1.0),
     )?;
     Ok(())
 }
 
-/// Zoom sub-cells (eq. (13)) in their own colour, and each refined parent's outline, thicker,
-/// so that a refined cell is never mistaken for a logarithmic one.
-fn log_zoom(rec: &RecordingStream, partition: &Partition, cells: &[Cell], thin: f32) -> Logged {
+/// Zoom sub-cells (eq. (13)) in their own faint colour, so that their dense outlines do not cover
+/// the shading (issue 28), and each refined parent's outline, thicker and opaque, so that a
+/// refined cell is never mistaken for a logarithmic one.
+fn log_zoom(rec: &RecordingStream, partition: &Partition, cells: &[Cell]) -> Logged {
     let zoom_cells: Vec<&Cell> = cells.iter().filter(|c| c.zoom_parent.is_some()).collect();
     rec.log_static(
         "state_space/plane/zoom/cells",
         &boxes(zoom_cells.iter().map(|c| c.bounds()))
-            .with_colors([Color::from_rgb(80, 150, 55)])
+            .with_colors([palette::ZOOM_CELL.color()])
             .with_labels(zoom_cells.iter().map(|c| cell_label(c)))
             .with_show_labels(false)
-            .with_radii([thin * 0.75])
+            .with_radii([ui(0.5)])
             .with_draw_order(1.2),
     )?;
     let parents = partition.refined();
     rec.log_static(
         "state_space/plane/zoom/parents",
         &boxes(parents.iter().map(|r| partition.grid_cell_bounds(r.parent)))
-            .with_colors([zoom_colour()])
+            .with_colors([palette::ZOOM_PARENT.color()])
             .with_labels(parents.iter().map(|r| {
                 format!(
                     "grid cell {}: zoom, Lambda delta = {}, M = {}, {} cells",
@@ -116,7 +114,7 @@ fn log_zoom(rec: &RecordingStream, partition: &Partition, cells: &[Cell], thin: 
                 )
             }))
             .with_show_labels(false)
-            .with_radii([thin * 1.5])
+            .with_radii([ui(0.9)])
             .with_draw_order(1.3),
     )?;
     Ok(())
@@ -124,16 +122,17 @@ fn log_zoom(rec: &RecordingStream, partition: &Partition, cells: &[Cell], thin: 
 
 /// Small partitions show each cell's id at its q (not the centre for log cells); the boxes
 /// carry "id: q = (...)" for hovering.
-fn log_q(rec: &RecordingStream, cells: &[Cell], thin: f32) -> Logged {
+fn log_q(rec: &RecordingStream, cells: &[Cell]) -> Logged {
+    let labelled = cells.len() <= MAX_CELLS_LABELLED;
     rec.log_static(
         "state_space/plane/q",
         &Points2D::new(cells.iter().map(|c| p2(&c.q)))
             .with_colors(cells.iter().map(|c| {
-                if c.zoom_parent.is_some() { zoom_colour() } else { Color::from_rgb(170, 170, 190) }
+                if c.zoom_parent.is_some() { palette::ZOOM_PARENT.color() } else { palette::Q.color() }
             }))
-            .with_radii([thin * 1.5])
+            .with_radii([ui(if labelled { 2.0 } else { 0.8 })])
             .with_labels(cells.iter().map(|c| c.id.0.to_string()))
-            .with_show_labels(cells.len() <= MAX_CELLS_LABELLED)
+            .with_show_labels(labelled)
             .with_draw_order(2.0),
     )?;
     Ok(())

@@ -2,11 +2,11 @@
 //! a line, growing at each sampling instant, and the state at every physics step as a red dot on
 //! `sim_time`.
 
-use rerun::{Color, LineStrips2D, Points2D, RecordingStream};
+use rerun::{LineStrips2D, Points2D, RecordingStream};
 
 use super::draw::{p2, set_instant};
 use super::physics::{PhysicsRow, sim_time};
-use super::{Logged, MAX_TRAJECTORY_UPDATES};
+use super::{Logged, MAX_TRAJECTORY_UPDATES, palette};
 use crate::sim::Trace;
 
 /// Points per sampling period of the drawn concrete path.
@@ -65,12 +65,15 @@ fn log_instants(rec: &RecordingStream, trace: &Trace) -> Logged {
 fn log_path(rec: &RecordingStream, line: Vec<[f32; 2]>, samples: &[[f32; 2]]) -> Logged {
     rec.log(
         "state_space/plane/trajectory",
-        &LineStrips2D::new([line]).with_colors([Color::WHITE]).with_radii([0.004]).with_draw_order(20.0),
+        &LineStrips2D::new([line])
+            .with_colors([palette::TRAJECTORY.color()])
+            .with_radii([0.004])
+            .with_draw_order(20.0),
     )?;
     rec.log(
         "state_space/plane/samples",
         &Points2D::new(samples.to_vec())
-            .with_colors([Color::WHITE])
+            .with_colors([palette::TRAJECTORY.color()])
             .with_radii([0.008])
             .with_draw_order(21.0),
     )?;
@@ -82,7 +85,7 @@ fn log_path(rec: &RecordingStream, line: Vec<[f32; 2]>, samples: &[[f32; 2]]) ->
 fn log_state(rec: &RecordingStream, rows: &[PhysicsRow]) -> Logged {
     rec.log_static(
         "state_space/plane/state",
-        &Points2D::update_fields().with_colors([Color::from_rgb(255, 40, 40)]).with_radii([0.012]),
+        &Points2D::update_fields().with_colors([palette::STATE.color()]).with_radii([0.012]),
     )?;
     let state_points: Vec<[f32; 2]> = rows.iter().map(|r| [r.x1 as f32, r.x2 as f32]).collect();
     rec.send_columns(
