@@ -6,7 +6,7 @@
 
 use rerun::{LineStrips2D, Points2D, RecordingStream, Scalars};
 
-use super::draw::{label_points, lower_edge, outline, p2, set_instant, ui};
+use super::draw::{label_points, outline, p2, set_instant, ui, upper_edge};
 use super::signals::series;
 use super::{Logged, RecordingInput, palette};
 use crate::abstraction::time_delay::TimeDelayModel;
@@ -120,10 +120,11 @@ fn bar_x1(domain: &BoxN, sample: Option<&[f64]>) -> f32 {
 
 /// Where an older knot's label stands: low on a bar (its upper end tends to meet the waypoint
 /// labels, which stand high in their targets), but high enough above the domain's lower edge
-/// that the label drawn below it is not cut by the view; or on a cell's lower edge.
+/// that the label drawn below it is not cut by the view; or on a cell's upper edge (the current
+/// cell's label stands on its lower edge, and an older knot's cell may be the current cell).
 fn label_anchor(b: &BoxN, domain: &BoxN, sample: Option<&[f64]>) -> [f32; 2] {
     if !is_band(b, domain) {
-        return lower_edge(b);
+        return upper_edge(b);
     }
     let clear_of_edge = domain.lo[1] + 0.08 * (domain.hi[1] - domain.lo[1]);
     let x2 = p2(&b.lo)[1].max(clear_of_edge as f32).min(p2(&b.hi)[1]);

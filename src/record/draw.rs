@@ -51,6 +51,13 @@ pub(super) fn lower_edge(b: &BoxN) -> [f32; 2] {
     [centre[0], p2(&b.lo)[1]]
 }
 
+/// The midpoint of a box's upper edge in the view: a label drawn below it stands inside the box,
+/// at its top, clear of a label on the lower edge of the same box.
+pub(super) fn upper_edge(b: &BoxN) -> [f32; 2] {
+    let centre = p2(&b.centre());
+    [centre[0], p2(&b.hi)[1]]
+}
+
 /// The outline of a union of 2-D cells, as one two-point strip per side of a member whose
 /// outer neighbour (looked up just past the side's midpoint) is not a member, or lies outside
 /// the domain. A dense target drawn cell by cell fills in as a solid block (issue 28); the
