@@ -135,6 +135,12 @@ golden_worlds! {
     arm_log_fine_expression_check: "arm-log-fine-expression" => [CHECK_GRID],
         ignore = "heavy (check --samples 0 of the expression arm, about 45 s in release: its flows \
                   run the interpreted program); run with `cargo test --test golden -- --ignored`";
+    arm_saturated: "arm-saturated" => [ABSTRACT, SYNTH];
+    arm_saturated_check: "arm-saturated" => [CHECK_GRID],
+        ignore = "heavy (check --samples 0 through the interpreted program, about 30 s in release); \
+                  run with `cargo test --test golden -- --ignored`";
+    unicycle_maze: "unicycle-maze" => [ABSTRACT, SYNTH];
+    coupled_pendulums: "coupled-pendulums" => [ABSTRACT, SYNTH];
     scots_dcdc: "scots-dcdc" => [ABSTRACT, SYNTH];
     scots_dcdc_expression: "scots-dcdc-expression" => [ABSTRACT, SYNTH];
     scots_vehicle_expression: "scots-vehicle-expression" => [ABSTRACT, SYNTH],

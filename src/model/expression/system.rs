@@ -113,19 +113,12 @@ impl ExpressionSystem {
         };
         let (on_domain, on_reach) = ("the domain", "the box one period reaches from the domain");
         let box_u = points(u);
-        let reach = apriori_box(&intervals(domain), tau_secs, |e| self.program.enclose(e, &box_u))
-            .map_err(|e| fail(domain, on_domain, e))?
-            .ok_or_else(|| {
-                fail(
-                    domain,
-                    on_domain,
-                    ExpressionError {
-                        component: None,
-                        column: None,
-                        message: "no box holds one period's solutions from the domain (the interval iteration did not settle): shorten abstraction.tau_secs or shrink the state set".into(),
-                    },
-                )
-            })?;
+        let reach = self.period_enclosure(domain, &box_u, tau_secs).map_err(|e| fail(domain, on_domain, e))?.ok_or_else(|| {
+            let message = format!(
+                "no box holds one period's solutions from the domain (the interval iteration did not settle in up to {MAX_PIECES} pieces of the period): shorten abstraction.tau_secs or shrink the state set"
+            );
+            fail(domain, on_domain, ExpressionError { component: None, column: None, message })
+        })?;
         let region = BoxN::new(reach.iter().map(|i| i.lo).collect(), reach.iter().map(|i| i.hi).collect());
         let j = self.program.jacobian(&reach, &box_u).map_err(|e| fail(&region, on_reach, e))?;
         let n = self.names.states.len();
@@ -134,6 +127,48 @@ impl ExpressionSystem {
             Some(d) if i == k => d.hi,
             Some(d) => d.lo.abs().max(d.hi.abs()),
         }))
+    }
+}
+
+/// The most pieces [`ExpressionSystem::period_enclosure`] cuts a period into.
+const MAX_PIECES: usize = 64;
+
+impl ExpressionSystem {
+    /// A box holding every solution from `domain` over `[0, tau]`: one Picard enclosure over the
+    /// whole period if it settles, else the hull of enclosures over 2, 4, ... equal pieces,
+    /// each piece starting from the previous piece's enclosure (which holds its end states). A
+    /// damped or fast system, whose interval iteration over a long period grows faster than it
+    /// settles, settles over short pieces.
+    fn period_enclosure(
+        &self,
+        domain: &BoxN,
+        u: &[Interval],
+        tau_secs: f64,
+    ) -> Result<Option<Vec<Interval>>, ExpressionError> {
+        let mut pieces = 1;
+        while pieces <= MAX_PIECES {
+            let h = tau_secs / pieces as f64;
+            let mut start = intervals(domain);
+            let mut hull = start.clone();
+            let mut settled = true;
+            for _ in 0..pieces {
+                match apriori_box(&start, h, |e| self.program.enclose(e, u))? {
+                    Some(e) => {
+                        hull = hull.iter().zip(&e).map(|(a, b)| a.hull(*b)).collect();
+                        start = e;
+                    }
+                    None => {
+                        settled = false;
+                        break;
+                    }
+                }
+            }
+            if settled {
+                return Ok(Some(hull));
+            }
+            pieces *= 2;
+        }
+        Ok(None)
     }
 }
 

@@ -218,3 +218,19 @@ fn the_specialised_flow_is_the_generic_rk4_bit_for_bit() {
         assert_eq!(fast.map(f64::to_bits), generic.map(f64::to_bits), "{f:?}");
     }
 }
+
+/// A stiff field, x' = -20 x over a period of 0.3 s: one Picard enclosure over the whole period
+/// cannot settle (tau |f'| = 6), pieces of the period do, and the derived bound is the exact
+/// L = -20 (within rounding).
+#[test]
+fn a_stiff_field_is_enclosed_over_pieces_of_the_period() {
+    use crate::math::BoxN;
+    use crate::model::enclosure::apriori_box;
+    let n = names(&["x"], &[], &[]);
+    let system = ExpressionSystem::new(n, &["-20 * x".to_string()]).expect("valid");
+    let domain = BoxN::new(vec![-1.0], vec![1.0]);
+    let whole = apriori_box(&[Interval::new(-1.0, 1.0)], 0.3, |e| system.program().enclose(e, &[]));
+    assert_eq!(whole, Ok(None), "one piece does not settle");
+    let l = system.derive_growth(&domain, &[], 0.3).expect("pieces settle");
+    assert!((l[(0, 0)] + 20.0).abs() < 1e-12, "{l}");
+}
