@@ -76,35 +76,8 @@ fn dispatch(command: Command) -> cli::Outcome {
         }
         Command::PlantCheck { world, cells, json } => cli::plant_check::run(&world, cells, json),
         Command::Bench { json, repeat } => cli::bench::run(json, usize::from(repeat)),
-        Command::Compare {
-            worlds,
-            sets,
-            plant,
-            check,
-            json,
-            csv,
-            columns,
-            record,
-            parallel,
-            shard,
-            merge,
-        } => {
-            if !merge.is_empty() {
-                return cli::compare::merge::run(&merge);
-            }
-            cli::compare::run(cli::compare::Args {
-                worlds,
-                sets,
-                plant,
-                check,
-                json,
-                csv,
-                columns,
-                record,
-                parallel,
-                shard,
-            })
-        }
+        Command::Compare(args) if !args.merge.is_empty() => cli::compare::merge::run(&args.merge),
+        Command::Compare(args) => cli::compare::run(args),
         Command::Figures { out, json } => cli::figures::run(&out, json),
         Command::Verify { files, json } => cli::verify::run(&files, json),
     }

@@ -106,41 +106,7 @@ pub enum Command {
         repeat: u16,
     },
     /// Compare worlds, and sweeps of world keys, through abstraction, synthesis and the closed loop: one row per variant.
-    Compare {
-        /// World files (TOML); without any, the built-in default world.
-        #[arg(conflicts_with = "merge")]
-        worlds: Vec<PathBuf>,
-        /// Sweep a world key: `--set state.quantizer.eta=0.03,0.05` (repeatable; several give their product).
-        #[arg(long = "set", value_name = "KEY=V1,V2,...", conflicts_with = "merge")]
-        sets: Vec<String>,
-        /// The plant every variant runs on.
-        #[arg(long, value_enum, default_value_t = PlantChoice::Rapier)]
-        plant: PlantChoice,
-        /// Also run `check` on every variant (its violations become a column).
-        #[arg(long)]
-        check: bool,
-        /// Print one JSON object with the rows (every field).
-        #[arg(long, conflicts_with_all = ["csv", "merge"])]
-        json: bool,
-        /// Print the rows as CSV (every field).
-        #[arg(long, conflicts_with = "merge")]
-        csv: bool,
-        /// The table's columns, by their JSON names (default: variant,states,transitions,build_secs,synth_secs,winning_share,outcome,guarantee_on_plant).
-        #[arg(long, value_delimiter = ',', conflicts_with_all = ["json", "csv", "merge"])]
-        columns: Vec<String>,
-        /// Write one recording per variant into this folder (one application id, recording ids named after the variants).
-        #[arg(long, conflicts_with = "merge")]
-        record: Option<PathBuf>,
-        /// Variants in progress at once (the worker threads are shared out among them).
-        #[arg(long, default_value_t = 2)]
-        parallel: usize,
-        /// Run only the I-th of N disjoint slices of the variants (every N-th from the I-th), for other machines; `compare --merge` joins them.
-        #[arg(long, value_name = "I/N", conflicts_with = "merge")]
-        shard: Option<String>,
-        /// Join the JSON (or CSV) outputs of every `--shard I/N` of one sweep into the unsharded sweep's output, in its format.
-        #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with_all = ["plant", "check", "parallel"])]
-        merge: Vec<PathBuf>,
-    },
+    Compare(compare::Args),
     /// Regenerate the paper's figures (Figs. 2-8) and a comparison of quantizers from the tool's own runs, as SVG and PNG files in a folder.
     Figures {
         /// The folder to write into (created if missing).
@@ -202,7 +168,7 @@ impl Command {
             | Command::Check { json, .. }
             | Command::Bench { json, .. }
             | Command::PlantCheck { json, .. } => *json,
-            Command::Compare { json, csv, .. } => *json || *csv,
+            Command::Compare(args) => args.json || args.csv,
             Command::Figures { json, .. } | Command::Verify { json, .. } => *json,
         }
     }

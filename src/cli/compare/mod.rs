@@ -18,28 +18,42 @@ use symbench::world::parse_sweep;
 
 use crate::cli::{Failure, Outcome, PlantChoice, print_json};
 
-/// What `compare` was asked.
+/// What `compare` was asked: the command's arguments.
+#[derive(clap::Args)]
 pub struct Args {
-    /// The world files (none: the built-in default world).
+    /// World files (TOML); without any, the built-in default world.
+    #[arg(conflicts_with = "merge")]
     pub worlds: Vec<PathBuf>,
-    /// `key=v1,v2,...` sweeps.
+    /// Sweep a world key: `--set state.quantizer.eta=0.03,0.05` (repeatable; several give their product).
+    #[arg(long = "set", value_name = "KEY=V1,V2,...", conflicts_with = "merge")]
     pub sets: Vec<String>,
-    /// The plant.
+    /// The plant every variant runs on.
+    #[arg(long, value_enum, default_value_t = PlantChoice::Rapier)]
     pub plant: PlantChoice,
-    /// Whether to run `check` too.
+    /// Also run `check` on every variant (its violations become a column).
+    #[arg(long)]
     pub check: bool,
-    /// Print JSON.
+    /// Print one JSON object with the rows (every field).
+    #[arg(long, conflicts_with_all = ["csv", "merge"])]
     pub json: bool,
-    /// Print CSV.
+    /// Print the rows as CSV (every field).
+    #[arg(long, conflicts_with = "merge")]
     pub csv: bool,
-    /// The table's columns (empty: the default ones).
+    /// The table's columns, by their JSON names (default: variant,states,transitions,build_secs,synth_secs,winning_share,outcome,guarantee_on_plant).
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["json", "csv", "merge"])]
     pub columns: Vec<String>,
-    /// One recording per variant in this folder.
+    /// Write one recording per variant into this folder (one application id, recording ids named after the variants).
+    #[arg(long, conflicts_with = "merge")]
     pub record: Option<PathBuf>,
-    /// Variants in progress at once.
+    /// Variants in progress at once (the worker threads are shared out among them).
+    #[arg(long, default_value_t = 2)]
     pub parallel: usize,
-    /// `I/N`: the slice of the sweep to run.
+    /// Run only the I-th of N disjoint slices of the variants (every N-th from the I-th), for other machines; `compare --merge` joins them.
+    #[arg(long, value_name = "I/N", conflicts_with = "merge")]
     pub shard: Option<String>,
+    /// Join the JSON (or CSV) outputs of every `--shard I/N` of one sweep into the unsharded sweep's output, in its format.
+    #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with_all = ["plant", "check", "parallel"])]
+    pub merge: Vec<PathBuf>,
 }
 
 /// Runs the command.

@@ -110,17 +110,17 @@ fn display<S: serde::Serializer>(shard: &Shard, s: S) -> std::result::Result<S::
 pub fn sweep_id(variants: &[Variant], plant: PlantKind, check: bool) -> String {
     let mut hash = fnv1a64(FNV_OFFSET, plant.name().as_bytes());
     hash = fnv1a64(hash, &[u8::from(check)]);
+    // Each part's length before its bytes, so that no two different lists give the same bytes.
+    let mut part = |text: &str| {
+        hash = fnv1a64(hash, &(text.len() as u64).to_le_bytes());
+        hash = fnv1a64(hash, text.as_bytes());
+    };
     for v in variants {
-        // Lengths before contents, so that no two different lists give the same bytes.
-        for part in [v.name.as_str(), v.text.as_str()] {
-            hash = fnv1a64(hash, &(part.len() as u64).to_le_bytes());
-            hash = fnv1a64(hash, part.as_bytes());
-        }
+        part(&v.name);
+        part(&v.text);
         for o in &v.overrides {
-            for part in [o.key.as_str(), o.value.as_str()] {
-                hash = fnv1a64(hash, &(part.len() as u64).to_le_bytes());
-                hash = fnv1a64(hash, part.as_bytes());
-            }
+            part(&o.key);
+            part(&o.value);
         }
     }
     format!("{hash:016x}")

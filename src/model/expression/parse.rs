@@ -196,31 +196,27 @@ impl Parser {
     }
 
     fn sum(&mut self) -> Result<Ast, SyntaxError> {
-        let mut left = self.product()?;
-        loop {
-            let op = match self.peek() {
-                Token::Symbol('+') => BinaryOp::Add,
-                Token::Symbol('-') => BinaryOp::Sub,
-                _ => return Ok(left),
-            };
-            let column = self.column();
-            self.at += 1;
-            let right = self.product()?;
-            left = Ast::Binary { op, left: Box::new(left), right: Box::new(right), column };
-        }
+        self.left_associative(&[('+', BinaryOp::Add), ('-', BinaryOp::Sub)], Parser::product)
     }
 
     fn product(&mut self) -> Result<Ast, SyntaxError> {
-        let mut left = self.unary()?;
+        self.left_associative(&[('*', BinaryOp::Mul), ('/', BinaryOp::Div)], Parser::unary)
+    }
+
+    /// `operand (op operand)*` for the operators of one precedence level, folded to the left.
+    fn left_associative(
+        &mut self,
+        operators: &[(char, BinaryOp)],
+        operand: fn(&mut Parser) -> Result<Ast, SyntaxError>,
+    ) -> Result<Ast, SyntaxError> {
+        let mut left = operand(self)?;
         loop {
-            let op = match self.peek() {
-                Token::Symbol('*') => BinaryOp::Mul,
-                Token::Symbol('/') => BinaryOp::Div,
-                _ => return Ok(left),
+            let Some(&(_, op)) = operators.iter().find(|(c, _)| *self.peek() == Token::Symbol(*c)) else {
+                return Ok(left);
             };
             let column = self.column();
             self.at += 1;
-            let right = self.unary()?;
+            let right = operand(self)?;
             left = Ast::Binary { op, left: Box::new(left), right: Box::new(right), column };
         }
     }

@@ -272,7 +272,6 @@ pub struct Program {
     /// The register of each component of f.
     outputs: Vec<u32>,
     states: usize,
-    inputs: usize,
 }
 
 /// Compiles the parsed components against the names.
@@ -291,7 +290,6 @@ pub(super) fn compile(asts: &[(Ast, usize)], names: &Names) -> Result<Program, E
         varying: Vec::new(),
         outputs,
         states: names.states.len(),
-        inputs: names.inputs.len(),
     };
     Ok(program.pruned().split())
 }
