@@ -888,6 +888,37 @@ fn fractional_delays_are_exported_for_an_independent_checker() {
     assert_eq!(json_of(&out)["violations"], 0);
 }
 
+/// The predictor's certificate explores up to `abstraction.delay_certificate_limit`
+/// configurations: at a limit of 5 it stops, not certified, and the JSON says so.
+#[test]
+fn predictor_certificate_stops_at_its_limit() {
+    let base = "arm-log-fine-input-delay.toml";
+    let with_limit = |limit: &str| {
+        variant(base, "delay_segments = \"per-cell\"", &format!("delay_controller = \"predictor\"\n{limit}"))
+    };
+    let certificate = |name: &str, text: String| {
+        let out = symbench(&["synth", arg(&write_world(name, &text)), "--json"]);
+        let j = json_of(&out);
+        (j["synthesis"]["certificate"].clone(), j["synthesis"]["guaranteed"].clone())
+    };
+    let explored: Vec<u64> = [5, 500]
+        .into_iter()
+        .map(|limit| {
+            let (c, guaranteed) =
+                certificate("limit.toml", with_limit(&format!("delay_certificate_limit = {limit}\n")));
+            assert_eq!((c["limit"].as_u64(), c["truncated"].as_bool()), (Some(limit), Some(true)), "{c}");
+            assert_eq!((c["holds"].as_bool(), guaranteed.as_bool()), (Some(false), Some(false)));
+            let explored = c["configurations"].as_u64().unwrap_or(0);
+            assert!((1..=limit).contains(&explored), "{c}");
+            explored
+        })
+        .collect();
+    assert!(explored[0] < explored[1], "{explored:?}");
+    let parsed = symbench::world::World::parse(&with_limit(""), std::path::Path::new("default.toml"));
+    let limit = parsed.expect("world").time_delay.map(|t| t.certificate_limit);
+    assert_eq!(limit, Some(symbench::synthesis::predictor::MAX_CONFIGURATIONS));
+}
+
 /// An input delay of two periods: the delay-free controller of the same grid and inputs leaves X
 /// on the delayed ODE, the robust baseline has no controller, the delay-aware one meets S.
 #[test]

@@ -212,7 +212,7 @@ fn finish<'w>(
         let mode = predictor::advance(&controller, 0, predictor::node(register, cell, pending)).unwrap_or(0);
         initial_winning =
             predictor::choose(register, &controller, &world.inputs, cell, mode, pending).is_ok();
-        let limit = predictor::MAX_CONFIGURATIONS;
+        let limit = world.time_delay.as_ref().map_or(predictor::MAX_CONFIGURATIONS, |t| t.certificate_limit);
         certificate = Some(predictor::certify(register, &controller, &world.inputs, (cell, pending), limit)?);
     }
     Ok(Synthesized { built, controller, initial_cell, initial_node, initial_winning, certificate })
@@ -224,7 +224,7 @@ fn finish<'w>(
 /// physics, which a saved controller may be run under). FNV-1a over their debug text, in hex.
 pub fn fingerprint(world: &World) -> String {
     let spec = world.spec.as_ref().map(|s| (&s.rounded, &s.initial_state, s.synthesis));
-    let delays = world.time_delay.as_ref().map(|t| (t, &world.delays));
+    let delays = world.time_delay.as_ref().map(|t| (&t.params, &t.dynamics, &world.delays));
     let text = format!(
         "{:?}",
         (&world.system, &world.state_set, &world.partition, &world.inputs, &world.abstraction, delays, spec)

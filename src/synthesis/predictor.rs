@@ -251,6 +251,8 @@ pub struct Certificate {
     pub failure: Option<(u32, usize, Vec<u32>, PredictionFailure)>,
     /// Whether the exploration stopped at its limit before it was complete (not certified).
     pub truncated: bool,
+    /// The most configurations it explores (`abstraction.delay_certificate_limit`).
+    pub limit: usize,
     /// Wall-clock seconds.
     pub certify_secs: f64,
 }
@@ -341,6 +343,7 @@ pub fn certify(
         largest_prediction: 0,
         failure: None,
         truncated: false,
+        limit: max_configurations,
         certify_secs: 0.0,
     };
     if let Some(mode) = advance(controller, 0, node(register, initial.0, initial.1)) {

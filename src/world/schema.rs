@@ -149,6 +149,7 @@ pub(super) struct RawAbstraction {
     pub(super) delay_segments: Option<RawDelaySegments>,
     pub(super) delay_controller: Option<RawDelayController>,
     pub(super) delay_exact_periods: Option<usize>,
+    pub(super) delay_certificate_limit: Option<usize>,
     pub(super) delay_level_step: Option<f64>,
     #[serde(default)]
     pub(super) invariant_coordinates: Vec<usize>,

@@ -25,6 +25,9 @@ pub struct TimeDelayConfig {
     pub params: TimeDelayParams,
     /// The instantaneous part of eq. (21) (with Theta = 0, the system with `alpha x_j(t)`).
     pub dynamics: DelayedDynamics<System>,
+    /// The most configurations the predictor's certificate explores
+    /// (`abstraction.delay_certificate_limit`; not part of the controller).
+    pub certificate_limit: usize,
 }
 
 /// Validates the time-delay keys; `None` when the abstraction ignores the delays.
@@ -45,6 +48,7 @@ pub(super) fn time_delay(
             ("delay_level_step", a.delay_level_step.is_some()),
             ("delay_controller", a.delay_controller.is_some()),
             ("delay_exact_periods", a.delay_exact_periods.is_some()),
+            ("delay_certificate_limit", a.delay_certificate_limit.is_some()),
         ] {
             if given {
                 return Err(
@@ -100,7 +104,12 @@ pub(super) fn time_delay(
     let controller = delay_controller(ctx, a, rule, segments, &steps)?;
     let params =
         TimeDelayParams { rule, steps, segments, level_step, controller, max_bytes: crate::budget::bytes() };
-    Ok(Some(TimeDelayConfig { params, dynamics: DelayedDynamics::new(system.clone(), &steps) }))
+    let certificate_limit = certificate_limit(ctx, a, controller)?;
+    Ok(Some(TimeDelayConfig {
+        params,
+        dynamics: DelayedDynamics::new(system.clone(), &steps),
+        certificate_limit,
+    }))
 }
 
 /// `abstraction.delay_segments`: per cell by default for the sound rule (the implicit model,
@@ -185,6 +194,22 @@ fn delay_controller(
             }
             Ok(DelayController::Predictor { exact_periods })
         }
+    }
+}
+
+/// `abstraction.delay_certificate_limit`: the predictor's only, at least 1.
+fn certificate_limit(ctx: &Ctx<'_>, a: &RawAbstraction, controller: DelayController) -> Result<usize> {
+    let key = "abstraction.delay_certificate_limit";
+    match (a.delay_certificate_limit, controller) {
+        (None, _) => Ok(crate::synthesis::predictor::MAX_CONFIGURATIONS),
+        (Some(_), DelayController::Exact) => Err(ctx.err(
+            key,
+            "only with delay_controller = \"predictor\" (the configurations its certificate explores)",
+        )),
+        (Some(0), _) => {
+            Err(ctx.err(key, "must be at least 1 (configurations the certificate explores), got 0"))
+        }
+        (Some(limit), _) => Ok(limit),
     }
 }
 
