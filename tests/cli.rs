@@ -299,7 +299,8 @@ fn bench_repeat_out_of_range_is_refused() {
     assert!(stderr.contains("1..=100"), "{stderr}");
 }
 
-/// Systems other than the arm have no plant; their parameters and grids are checked like the arm's.
+/// Systems other than the arm have no Rapier plant (they run on their ODE); their parameters and
+/// grids are checked like the arm's.
 #[test]
 fn benchmark_systems_get_clear_errors() {
     let cases: Vec<(&str, String, &str)> = vec![
@@ -330,11 +331,17 @@ fn benchmark_systems_get_clear_errors() {
         ),
     ];
     assert_world_errors(&cases);
-    for command in ["run", "plant-check"] {
-        let out = symbench(&[command, arg(&world("scots-dcdc.toml"))]);
-        assert_eq!(out.status.code(), Some(2));
-        assert!(String::from_utf8_lossy(&out.stderr).contains("system.kind"));
+    let dcdc = world("scots-dcdc.toml");
+    for args in [vec!["run", arg(&dcdc), "--plant", "rapier", "--no-record"], vec!["plant-check", arg(&dcdc)]]
+    {
+        let out = symbench(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("system.kind"), "{args:?}");
     }
+    // Without --plant a system other than the arm runs on its ODE.
+    let out = symbench(&["run", arg(&dcdc), "--no-record", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(json_of(&out)["simulation"]["plant"], "ode");
 }
 
 const GOLDEN_LOG_FINE_TRANSITIONS: u64 = 511_737;

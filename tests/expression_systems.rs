@@ -1,7 +1,7 @@
 //! Systems written in the world file (`system.kind = "expression"`): the arm written as
 //! expressions gives the hand-coded arm's abstraction, its derived growth bound is the
 //! hand-written one within rounding, the checker finds no violation (RK4 with a margin and the
-//! validated mode), and `run` says clearly that it has no plant for it yet.
+//! validated mode), and `run` drives the system's ODE, with its delays on the state it names.
 
 mod common;
 
@@ -77,11 +77,71 @@ fn the_checker_finds_nothing_with_rk4_and_with_validated_integration() {
     assert!(v >= r && v <= r + r / 100, "validated {v} against rk4 {r}");
 }
 
+/// The main job's world (`arm-log-fine-time-delay`: r = Theta = tau, alpha = 0.2) with the arm
+/// written as expressions, x2 named as the delayed state: the time-delay model is built from the
+/// expressions, and the controller meets S on the system's ODE plant (the default plant of a
+/// system that is not the arm) with the guarantee; the Rapier plant is refused by name.
 #[test]
-fn run_says_there_is_no_plant_for_an_expression_system_yet() {
-    let w = expression_paper_world("paper-run.toml", "");
-    let out = symbench(&["run", arg(&w), "--plant", "ode"]);
+fn an_expression_system_with_delays_runs_on_its_ode() {
+    let text = variant(
+        "arm-log-fine-time-delay.toml",
+        "kind = \"arm\"\nm = 1.96\nl = 1.5\n",
+        "kind = \"expression\"\nstates = [\"x1\", \"x2\"]\ninputs = [\"u\"]\nparameters = { m = 1.96, l = 1.5 }\nf = [\"x2\", \"-m * sin(x1) - l * x2 + u\"]\n",
+    )
+    .replace("[delays]\n", "[delays]\ndelayed_state = \"x2\"\n");
+    let w = write_world("expression-time-delay.toml", &text);
+    let out = symbench(&["run", arg(&w), "--json", "--no-record"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    let sim = &j["simulation"];
+    assert_eq!((sim["plant"].as_str(), sim["outcome"].as_str()), (Some("ode"), Some("met")), "{sim}");
+    assert_eq!(sim["guarantee_on_plant"], "holds");
+    assert_eq!(j["abstraction"]["model"], "time-delay");
+    assert_eq!(j["abstraction"]["time_delay"]["states"], 93_025);
+    let out = symbench(&["run", arg(&w), "--plant", "rapier", "--no-record"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("system.kind") && err.contains("no plant"), "{err}");
+    assert!(err.contains("system.kind") && err.contains("--plant ode"), "{err}");
+}
+
+/// The delayed term acts on the state the world names: with Theta = 0 it is `alpha x_j(t)`, so
+/// `x1' = -x1 + alpha x1` decays as `e^{-(1 - alpha) t}` from x1 = 1 and x2 stays where it is.
+#[test]
+fn the_delayed_term_acts_on_the_named_state() {
+    let text = r#"
+[system]
+kind = "expression"
+states = ["x1", "x2"]
+inputs = ["u"]
+f = ["-x1 + u", "u"]
+
+[state]
+lo = [-2.0, -2.0]
+hi = [2.0, 2.0]
+quantizer = { kind = "uniform", eta = 0.5 }
+
+[input]
+lo = [-1.0]
+hi = [1.0]
+quantizer = { kind = "uniform", eta = 1.0 }
+
+[abstraction]
+tau_secs = 0.5
+delay_model = "none"
+
+[spec]
+kind = "reach"
+initial_state = [1.0, 0.5]
+target = { lo = [-0.5, -0.5], hi = [0.5, 0.5] }
+
+[delays]
+delayed_gain = 0.25
+delayed_state = "x1"
+"#;
+    let world = World::parse(text, std::path::Path::new("named-delay.toml")).expect("valid");
+    let mut plant = world.plant(symbench::plant::PlantKind::Ode).expect("an ODE plant");
+    plant.advance(&[0.0], 1.0, &mut Vec::new()).expect("advance");
+    let x = plant.state();
+    let exact = (-(1.0f64 - 0.25)).exp();
+    assert!((x[0] - exact).abs() < 1e-9 && x[1] == 0.5, "{x:?} against x1 = {exact}");
 }

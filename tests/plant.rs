@@ -117,6 +117,7 @@ fn delayed_term_changes_both_plants_alike() {
             times_secs: vec![-0.4, -0.2, 0.0],
             states: vec![vec![-0.3, -0.5], vec![-0.4, -0.4], x0.to_vec()],
         },
+        delayed_component: None,
     };
     let physics = ArmPhysics::default();
     let mut runs = Vec::new();

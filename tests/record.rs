@@ -378,7 +378,9 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
         controller: &controller,
         sound_abstraction: true,
         trace: &trace,
-        arm_length_m: 1.0,
+        arm_length_m: Some(1.0),
+        state_names: vec!["x1".into(), "x2".into()],
+        input_names: vec!["u".into()],
         max_cells_drawn: 10,
         guarantee_on_plant: "none: a plan",
         time_delay: None,
@@ -446,4 +448,72 @@ fn assert_labels_on_what_they_name(path: &Path) -> usize {
         assert_eq!(named.labels, vec![format!("current {}", label.labels[0])]);
     }
     checked
+}
+
+/// A system of three states and two inputs written as expressions: near rest from a displaced
+/// state, on its ODE.
+const THREE_STATES: &str = r#"
+[system]
+kind = "expression"
+states = ["p", "v", "w"]
+inputs = ["a", "b"]
+parameters = { k = 1.0, c = 0.8 }
+f = ["v", "-k * sin(p) - c * v + a", "-w + b"]
+
+[state]
+lo = [-1.0, -1.0, -1.0]
+hi = [1.0, 1.0, 1.0]
+cell_set = "cover-x"
+axes = [
+  { kind = "uniform", eta = 0.05 },
+  { kind = "uniform", eta = 0.05 },
+  { kind = "uniform", eta = 0.2 },
+]
+
+[input]
+lo = [-1.0, -1.0]
+hi = [1.0, 1.0]
+axes = [{ kind = "uniform", eta = 1.0 }, { kind = "uniform", eta = 1.0 }]
+
+[abstraction]
+tau_secs = 0.2
+
+[spec]
+kind = "reach"
+initial_state = [0.75, 0.0, 0.7]
+target = { lo = [-0.3, -0.3, -0.4], hi = [0.3, 0.3, 0.4], label = "near rest" }
+
+[simulation]
+horizon_secs = 20.0
+dt_secs = 0.01
+"#;
+
+/// A system that is not the arm runs on its ODE by default, and its recording names its own
+/// components (one series per state and per input, under their names), shows the plane of its
+/// first two, and has no arm view.
+#[test]
+fn a_system_written_as_expressions_records_its_own_components() {
+    let world = write_world("three-states.toml", THREE_STATES);
+    let path = temp_dir("three-states").join("three.rrd");
+    let out = symbench(&["run", arg(&world), "--json", "--record", arg(&path)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(
+        (j["simulation"]["plant"].as_str(), j["simulation"]["outcome"].as_str()),
+        (Some("ode"), Some("met"))
+    );
+    let c = read(&path);
+    for entity in [
+        "/signals/state/p",
+        "/signals/state/v",
+        "/signals/state/w",
+        "/signals/input/commanded/a",
+        "/signals/input/commanded/b",
+        "/state_space/plane/state",
+    ] {
+        assert!(c.on_sim_time.contains(entity), "{entity} on sim_time: {:?}", c.on_sim_time);
+    }
+    assert!(!c.rows.keys().any(|e| e.starts_with("/arm")), "no arm: {:?}", c.rows.keys());
+    assert!(!c.rows.contains_key("/signals/state/theta"));
+    assert!(c.text_rows.iter().any(|t| t.contains("3 dimensions; the view shows (p, v)")));
 }

@@ -69,9 +69,9 @@ pub enum Command {
     Run {
         /// The world file (TOML); without it, the built-in default world (worlds/arm-log-fine-time-delay.toml).
         world: Option<PathBuf>,
-        /// The plant to run the controller on.
-        #[arg(long, value_enum, default_value_t = PlantChoice::Rapier)]
-        plant: PlantChoice,
+        /// The plant to run the controller on (default: rapier for the arm, ode for other systems).
+        #[arg(long, value_enum)]
+        plant: Option<PlantChoice>,
         /// Print one JSON object on stdout instead of a summary.
         #[arg(long)]
         json: bool,
@@ -143,7 +143,7 @@ pub enum Command {
 pub enum PlantChoice {
     /// The arm as a Rapier physics simulation (a uniform rod on a revolute joint).
     Rapier,
-    /// The arm's ODE (with delays: DDE, method of steps) integrated by RK4 at the world's physics step.
+    /// The system's ODE (with delays: DDE, method of steps) integrated by RK4 at the world's physics step.
     Ode,
 }
 

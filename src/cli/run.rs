@@ -16,7 +16,7 @@ use crate::cli::{Outcome, PlantChoice, exit_code, print_json};
 /// exported controller instead of synthesizing one.
 pub fn run(
     path: Option<&Path>,
-    plant: PlantChoice,
+    plant: Option<PlantChoice>,
     as_json: bool,
     recording: Recording,
     controller: Option<&Path>,
@@ -25,7 +25,8 @@ pub fn run(
         Some(p) => World::load(p)?,
         None => World::parse(DEFAULT_WORLD, Path::new(DEFAULT_WORLD_PATH))?,
     };
-    let options = RunOptions { plant: plant.kind(), recording, recording_id: None, controller };
+    let plant = plant.map_or_else(|| world.default_plant(), PlantChoice::kind);
+    let options = RunOptions { plant, recording, recording_id: None, controller };
     let report = run_with(&world, &options)?;
     if as_json {
         print_json(&json(&world, &report))?;

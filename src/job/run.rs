@@ -10,6 +10,7 @@ use crate::job::summary;
 use crate::job::synthesize::{
     GuaranteeOnPlant, Synthesized, guarantee_on_plant, synthesize, with_controller,
 };
+use crate::model::Dynamics;
 use crate::plant::PlantKind;
 use crate::record::{RecordStats, RecordingInput};
 use crate::sim::{Loop, SimParams, Trace};
@@ -122,8 +123,8 @@ pub fn run_named<'w>(
 /// recording is abandoned (`recording_removed`).
 pub fn run_with<'w>(world: &'w World, options: &RunOptions<'_>) -> Result<RunReport<'w>> {
     let (plant, recording, recording_id) = (options.plant, &options.recording, options.recording_id);
-    // A system without a plant, or bad physical parameters, fail before the abstraction is built.
-    world.arm()?;
+    // A system without a Rapier model, or bad physical parameters, fail before the abstraction
+    // is built.
     if plant == PlantKind::Rapier {
         world.rod()?;
     }
@@ -162,9 +163,11 @@ pub fn run_with<'w>(world: &'w World, options: &RunOptions<'_>) -> Result<RunRep
                 time_delay: synthesized.built.time_delay(),
                 delays: &world.delays,
                 trace: &trace,
-                arm_length_m: world
-                    .rod()
-                    .map_or(1.0, |rod| if rod.upright { -rod.length_m } else { rod.length_m }),
+                arm_length_m: world.arm().is_ok().then(|| {
+                    world.rod().map_or(1.0, |rod| if rod.upright { -rod.length_m } else { rod.length_m })
+                }),
+                state_names: world.system.state_names(),
+                input_names: world.system.input_names(),
                 max_cells_drawn: crate::record::MAX_CELLS_DRAWN,
                 guarantee_on_plant: guarantee.reason,
                 recording_id,
@@ -217,7 +220,7 @@ pub fn json(world: &World, report: &RunReport<'_>) -> Value {
             "outcome": trace.outcome.name(),
             "final_state": trace.steps.last().map(|st| st.x.clone()),
             "dt_secs": world.simulation.dt_secs,
-            "delays": summary::delays(&world.delays),
+            "delays": summary::delays(world),
             "guarantee_on_plant": report.guarantee.level,
             "max_input_difference": report.max_input_difference,
         },

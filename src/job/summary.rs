@@ -10,7 +10,7 @@ use crate::check::CheckReport;
 use crate::check::time_delay::DelayCheckReport;
 use crate::error::Result;
 use crate::job::synthesize::{Built, Synthesized};
-use crate::plant::Delays;
+use crate::model::Dynamics;
 use crate::plant::mismatch::MismatchReport;
 use crate::space::grid::Partition;
 use crate::world::World;
@@ -176,12 +176,15 @@ pub fn synth(world: &World, s: &Synthesized<'_>) -> Value {
     value
 }
 
-/// The delays of eq. (21).
-pub fn delays(delays: &Delays) -> Value {
+/// The delays of eq. (21), with the state component the delayed term acts on.
+pub fn delays(world: &World) -> Value {
+    let delays = &world.delays;
+    let names = world.system.state_names();
     json!({
         "input_delay_secs": delays.input_delay_secs,
         "delayed_gain": delays.delayed_gain,
         "state_delay_secs": delays.state_delay_secs,
+        "delayed_state": names.get(delays.component(names.len())),
     })
 }
 
@@ -192,7 +195,7 @@ pub fn mismatch(world: &World, report: &MismatchReport) -> Result<Value> {
         "plants": ["rapier", "ode"],
         "dt_secs": world.simulation.dt_secs,
         "tau_secs": world.abstraction.tau_secs,
-        "delays": delays(&world.delays),
+        "delays": delays(world),
         "disturbance": world.abstraction.disturbance,
         "period": serde_json::to_value(&report.period)?,
         "horizon": serde_json::to_value(&report.horizon)?,

@@ -52,7 +52,9 @@ impl InitialHistory {
 
 /// The delays of eq. (21), `x1' = x2`, `x2' = -m sin x1 - l x2 + alpha x2(t - Theta) + u(t - r)`:
 /// an input delay `r` and a delayed state term `alpha x2(t - Theta)`. For a general system the
-/// delayed term reads the last state component and is added to its derivative (x2 for the arm).
+/// delayed term reads one state component `x_j` and is added to its derivative,
+/// `x_j' = f_j(x, u) + alpha x_j(t - Theta)`: the world's `delays.delayed_state`, else the last
+/// component (x2 for the arm).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Delays {
     /// r, s: the input applied at time t is the one commanded at t - r.
@@ -65,6 +67,8 @@ pub struct Delays {
     pub initial_input: Vec<f64>,
     /// ξ0 on `[-Theta, 0]`.
     pub initial_history: InitialHistory,
+    /// The component j of the delayed term, 0-based (`None`: the last).
+    pub delayed_component: Option<usize>,
 }
 
 impl Delays {
@@ -76,7 +80,14 @@ impl Delays {
             state_delay_secs: 0.0,
             initial_input: vec![0.0; input_dim],
             initial_history: InitialHistory::Constant,
+            delayed_component: None,
         }
+    }
+
+    /// The component j of the delayed term `alpha x_j(t - Theta)` for a system with `state_dim`
+    /// components: the one the world names, else the last.
+    pub fn component(&self, state_dim: usize) -> usize {
+        self.delayed_component.unwrap_or(state_dim.saturating_sub(1))
     }
 
     /// Whether the plant is the delay-free system (r = 0 and alpha = 0).
@@ -119,6 +130,12 @@ impl Delays {
                 format!(
                     "must be 0 or at least the physics step simulation.dt_secs = {dt_secs} (the method of steps reads the delayed state from steps already taken), got {theta}"
                 ),
+            ));
+        }
+        if self.delayed_component.is_some_and(|j| j >= x0.len()) {
+            return Err(Error::invalid(
+                "delays.delayed_state",
+                format!("names no state component of the {} the system has", x0.len()),
             ));
         }
         if self.initial_input.len() != input_dim {

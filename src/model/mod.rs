@@ -88,6 +88,19 @@ pub trait Dynamics: Send + Sync {
 
     /// The system's parameters, by name, for exports and reports.
     fn parameters(&self) -> Vec<(String, f64)>;
+
+    /// The state components' names, for recordings and reports: `x1`, `x2`, ... by default.
+    fn state_names(&self) -> Vec<String> {
+        (1..=self.state_dim()).map(|i| format!("x{i}")).collect()
+    }
+
+    /// The input components' names: `u` for one input, `u1`, `u2`, ... for more, by default.
+    fn input_names(&self) -> Vec<String> {
+        match self.input_dim() {
+            1 => vec!["u".into()],
+            m => (1..=m).map(|i| format!("u{i}")).collect(),
+        }
+    }
 }
 
 /// A reference to a system is the system.
@@ -134,6 +147,14 @@ impl<D: Dynamics + ?Sized> Dynamics for &D {
 
     fn parameters(&self) -> Vec<(String, f64)> {
         (**self).parameters()
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        (**self).state_names()
+    }
+
+    fn input_names(&self) -> Vec<String> {
+        (**self).input_names()
     }
 }
 

@@ -139,7 +139,7 @@ impl DelayState {
             history: StateHistory::new(&delays.initial_history, x0, keep_secs),
             gain: delays.delayed_gain,
             state_delay_secs: delays.state_delay_secs,
-            component: x0.len() - 1,
+            component: delays.component(x0.len()),
             divergence_box,
         })
     }

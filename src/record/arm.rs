@@ -54,7 +54,7 @@ fn log_motion(rec: &RecordingStream, rows: &[PhysicsRow], l: f32) -> Logged {
     // y points down in the view, so the link hangs at (L sin theta, L cos theta); with l = -L it
     // stands at (-L sin theta, -L cos theta), and the arrow below turns with it.
     let tips: Vec<[f32; 2]> =
-        rows.iter().map(|r| [l * (r.x1.sin() as f32), l * (r.x1.cos() as f32)]).collect();
+        rows.iter().map(|r| [l * (r.state(0).sin() as f32), l * (r.state(0).cos() as f32)]).collect();
     let links: Vec<Vec<[f32; 2]>> = tips.iter().map(|t| vec![[0.0, 0.0], *t]).collect();
     rec.send_columns("arm/link", sim_time(rows), LineStrips2D::new(links).columns_of_unit_batches()?)?;
     // The applied torque (per unit inertia) as an arrow at the tip, perpendicular to the link,
@@ -62,7 +62,8 @@ fn log_motion(rec: &RecordingStream, rows: &[PhysicsRow], l: f32) -> Logged {
     let torques: Vec<[f32; 2]> = rows
         .iter()
         .map(|r| {
-            let (c, sn, u) = (r.x1.cos() as f32, r.x1.sin() as f32, r.u_applied as f32);
+            let u = r.u_applied.first().copied().unwrap_or(0.0) as f32;
+            let (c, sn) = (r.state(0).cos() as f32, r.state(0).sin() as f32);
             [0.15 * l * u * c, -0.15 * l * u * sn]
         })
         .collect();

@@ -75,7 +75,10 @@ fn log_knots(
         format!("{KNOTS}/older"),
         &LineStrips2D::new(strips).with_colors([colour]).with_radii([ui(2.0)]),
     )?;
-    let labels = older.iter().enumerate().map(|(j, b)| knot_label(n_segments - j, b, &domain));
+    let component = model.steps().component;
+    let name = input.state_names.get(component).map_or("x", String::as_str);
+    let labels =
+        older.iter().enumerate().map(|(j, b)| knot_label(n_segments - j, b, &domain, (component, name)));
     let anchors: Vec<[f32; 2]> =
         older.iter().enumerate().map(|(j, b)| label_anchor(b, &domain, sample(j).or(first))).collect();
     rec.log(
@@ -131,10 +134,10 @@ fn label_anchor(b: &BoxN, domain: &BoxN, sample: Option<&[f64]>) -> [f32; 2] {
     [bar_x1(domain, sample), x2]
 }
 
-/// "t - j tau", with the x2 range for a band.
-fn knot_label(periods_back: usize, b: &BoxN, domain: &BoxN) -> String {
-    if is_band(b, domain) && b.dim() > 1 {
-        format!("t - {periods_back} tau: x2 in [{:.2}, {:.2}]", b.lo[1], b.hi[1])
+/// "t - j tau", with the range of the delayed component `(index, name)` for a band.
+fn knot_label(periods_back: usize, b: &BoxN, domain: &BoxN, (j, name): (usize, &str)) -> String {
+    if is_band(b, domain) && b.dim() > 1 && j < b.dim() {
+        format!("t - {periods_back} tau: {name} in [{:.2}, {:.2}]", b.lo[j], b.hi[j])
     } else {
         format!("t - {periods_back} tau")
     }

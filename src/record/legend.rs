@@ -23,7 +23,8 @@ fn markdown(input: &RecordingInput<'_>, notes: &[String]) -> String {
     let mut md = headline(input);
     md.push_str(&colours(input));
     if let Some(model) = input.time_delay {
-        md.push_str(&time_delay_line(model));
+        let component = input.state_names.get(model.steps().component).map_or("x", String::as_str);
+        md.push_str(&time_delay_line(model, component));
     }
     md.push_str(&numbering(input.over.partition()));
     for note in notes {
@@ -32,12 +33,12 @@ fn markdown(input: &RecordingInput<'_>, notes: &[String]) -> String {
     md
 }
 
-/// What the time-delay model's layers show.
-fn time_delay_line(model: &TimeDelayModel) -> String {
+/// What the time-delay model's layers show; `component` names the delayed state component.
+fn time_delay_line(model: &TimeDelayModel, component: &str) -> String {
     let steps = model.steps();
     format!(
-        "* time-delay model: the controller's state is the current cell, the range of x2 on each of the {} older history segments and the {} pending inputs; \
-         {knots} bars (`state_space/plane/knots/older`): the x2 range it keeps for each older knot, at the x1 of the knot's sampled state, labelled t - j tau; \
+        "* time-delay model: the controller's state is the current cell, the range of {component} on each of the {} older history segments and the {} pending inputs; \
+         {knots} bars (`state_space/plane/knots/older`): the {component} range it keeps for each older knot, at the x1 of the knot's sampled state, labelled t - j tau; \
          {knots} dots and line: the sampled states at the knots and their spline (eq. (16)); \
          the view \"Pending inputs\" (`signals/pending/*`): the inputs sent but not yet applied; the shading is the best over histories for each cell\n",
         steps.n_segments,

@@ -36,7 +36,7 @@ use std::time::Instant;
 
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
-pub use blueprint::blueprint;
+pub use blueprint::{Views, blueprint};
 use physics::PhysicsRow;
 
 use crate::abstraction::time_delay::TimeDelayModel;
@@ -85,8 +85,13 @@ pub struct RecordingInput<'a> {
     /// The finished run.
     pub trace: &'a Trace,
     /// Length of the drawn link, m (the Rapier arm's derived length, or 1 for the ODE plant);
-    /// negative when the rod stands up from the pivot at angle 0 (the inverted arm, `m < 0`).
-    pub arm_length_m: f64,
+    /// negative when the rod stands up from the pivot at angle 0 (the inverted arm, `m < 0`);
+    /// `None` for a system that is not the arm (no arm view; its signals carry its names).
+    pub arm_length_m: Option<f64>,
+    /// The state components' names (`Dynamics::state_names`).
+    pub state_names: Vec<String>,
+    /// The input components' names (`Dynamics::input_names`).
+    pub input_names: Vec<String>,
     /// Above this many cells the partition is not drawn box by box (normally [`MAX_CELLS_DRAWN`]).
     pub max_cells_drawn: usize,
     /// Whether the controller's guarantee carries over to the plant that ran, in words.
@@ -167,6 +172,22 @@ impl RecordingInput<'_> {
         self.time_delay.is_some_and(|m| m.steps().n_pending > 0)
     }
 
+    /// The views the blueprint lays out for this run: the arm's titles and its arm view, or
+    /// the system's component names.
+    fn views(&self) -> Views {
+        let name = |i: usize| self.state_names.get(i).cloned().unwrap_or_else(|| format!("x{}", i + 1));
+        match self.arm_length_m {
+            Some(_) => Views::arm(self.has_pending_inputs()),
+            None => Views {
+                state_plane: format!("State space ({} →, {} ↑)", name(0), name(1)),
+                state_signals: format!("State ({})", self.state_names.join(", ")),
+                input_signals: format!("Inputs ({})", self.input_names.join(", ")),
+                pending_inputs: self.has_pending_inputs(),
+                arm: false,
+            },
+        }
+    }
+
     /// A stage's steps-to-go per cell: the node's value for the delay-free model; for a
     /// time-delay model the least over the states whose newest knot lies in the cell (the cell is
     /// winning for some history).
@@ -243,8 +264,7 @@ pub fn record(path: &Path, input: &RecordingInput<'_>) -> Result<RecordStats> {
 /// Writes the recording to `path`, abandoning it on a stop request beyond the `seen` first ones;
 /// `record` fills in the size and the time.
 fn write(path: &Path, input: &RecordingInput<'_>, seen: u32) -> Result<RecordStats> {
-    let mut builder =
-        RecordingStreamBuilder::new("symbench").with_blueprint(blueprint(input.has_pending_inputs()));
+    let mut builder = RecordingStreamBuilder::new("symbench").with_blueprint(blueprint(&input.views()));
     if let Some(id) = input.recording_id {
         builder = builder.recording_id(id);
     }
@@ -289,7 +309,9 @@ fn log_layers(rec: &RecordingStream, input: &RecordingInput<'_>, seen: u32) -> L
     stop()?;
     signals::log(rec, input, &rows)?;
     stop()?;
-    arm::log(rec, &rows, input.arm_length_m)?;
-    stop()?;
+    if let Some(length_m) = input.arm_length_m {
+        arm::log(rec, &rows, length_m)?;
+        stop()?;
+    }
     Ok((cells_drawn, transitions_drawn))
 }

@@ -21,7 +21,13 @@ pub(super) fn log(
     let partition = input.over.partition();
     let n_cells = partition.n_cells();
     if partition.dim() != 2 {
-        notes.push(format!("the state space has {} dimensions; the view shows (x1, x2)", partition.dim()));
+        let name = |i: usize| input.state_names.get(i).map_or_else(|| format!("x{}", i + 1), String::clone);
+        notes.push(format!(
+            "the state space has {} dimensions; the view shows ({}, {}), the cells projected onto it",
+            partition.dim(),
+            name(0),
+            name(1)
+        ));
     }
     log_frame(rec, input.state_set, partition)?;
     if !input.draws_cells() {

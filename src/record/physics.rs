@@ -7,19 +7,18 @@ use rerun::TimeColumn;
 use crate::plant::PlantSample;
 use crate::sim::Trace;
 
-/// One physics step as the recording draws it.
+/// One physics step as the recording draws it: the state and the inputs (every component), and
+/// the delayed term.
 pub(super) struct PhysicsRow {
     pub(super) t_secs: f64,
-    pub(super) x1: f64,
-    pub(super) x2: f64,
-    pub(super) u_commanded: f64,
-    pub(super) u_applied: f64,
+    pub(super) x: Vec<f64>,
+    pub(super) u_commanded: Vec<f64>,
+    pub(super) u_applied: Vec<f64>,
     pub(super) delayed_term: f64,
 }
 
 impl PhysicsRow {
-    /// The rows of a run: the initial state at t = 0, then every physics step. The row at t = 0
-    /// takes the inputs of the first physics step, the inputs acting from t = 0.
+    /// The initial state, then one row per physics step.
     pub(super) fn of_trace(trace: &Trace) -> Vec<PhysicsRow> {
         trace
             .steps
@@ -33,23 +32,38 @@ impl PhysicsRow {
     fn of(s: &PlantSample) -> Self {
         PhysicsRow {
             t_secs: s.t_secs,
-            x1: s.x[0],
-            x2: s.x.get(1).copied().unwrap_or(0.0),
-            u_commanded: s.u_commanded.first().copied().unwrap_or(0.0),
-            u_applied: s.u_applied.first().copied().unwrap_or(0.0),
+            x: s.x.clone(),
+            u_commanded: s.u_commanded.clone(),
+            u_applied: s.u_applied.clone(),
             delayed_term: s.delayed_term,
         }
     }
 
+    /// The initial state at time 0, with the inputs of the first step.
     fn initial(x: &[f64], first: Option<&PlantSample>) -> Self {
         let mut row = first.map_or(
-            PhysicsRow { t_secs: 0.0, x1: 0.0, x2: 0.0, u_commanded: 0.0, u_applied: 0.0, delayed_term: 0.0 },
+            PhysicsRow {
+                t_secs: 0.0,
+                x: Vec::new(),
+                u_commanded: Vec::new(),
+                u_applied: Vec::new(),
+                delayed_term: 0.0,
+            },
             PhysicsRow::of,
         );
         row.t_secs = 0.0;
-        row.x1 = x[0];
-        row.x2 = x.get(1).copied().unwrap_or(0.0);
+        row.x = x.to_vec();
         row
+    }
+
+    /// State component `i` (0 if the state has fewer).
+    pub(super) fn state(&self, i: usize) -> f64 {
+        self.x.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// The plane's point: (x1, x2), x2 = 0 for a one-dimensional state.
+    pub(super) fn plane(&self) -> [f32; 2] {
+        [self.state(0) as f32, self.state(1) as f32]
     }
 }
 

@@ -9,13 +9,12 @@ use rerun::{Color, RecordingStream, Scalars, SeriesLines, TimeColumn};
 
 use super::physics::{PhysicsRow, sim_time};
 use super::{Logged, RecordingInput};
-use crate::model::delays::Delays;
 use crate::sim::Trace;
 
 /// Sends the step-rate and the physics-rate signals.
 pub(super) fn log(rec: &RecordingStream, input: &RecordingInput<'_>, rows: &[PhysicsRow]) -> Logged {
     log_step_rate(rec, input.trace)?;
-    log_physics_rate(rec, rows, input.delays)
+    log_physics_rate(rec, input, rows)
 }
 
 /// A named line of a fixed colour, as every signal is drawn.
@@ -56,36 +55,113 @@ fn log_step_rate(rec: &RecordingStream, trace: &Trace) -> Logged {
 }
 
 /// A physics-rate signal: its entity, its series' name and colour, and its value in a row.
-type Signal = (&'static str, &'static str, (u8, u8, u8), fn(&PhysicsRow) -> f64);
+struct Signal {
+    entity: String,
+    name: String,
+    colour: (u8, u8, u8),
+    value: Box<dyn Fn(&PhysicsRow) -> f64>,
+}
+
+impl Signal {
+    fn new(
+        entity: String,
+        name: String,
+        colour: (u8, u8, u8),
+        value: impl Fn(&PhysicsRow) -> f64 + 'static,
+    ) -> Self {
+        Signal { entity, name, colour, value: Box::new(value) }
+    }
+}
+
+/// The state components' colours, in order (the arm's angle orange, its velocity blue).
+const STATE_COLOURS: [(u8, u8, u8); 6] =
+    [(255, 160, 0), (0, 180, 255), (255, 225, 80), (190, 140, 255), (120, 230, 140), (255, 110, 180)];
+
+/// A series colour.
+type Rgb = (u8, u8, u8);
+
+/// Each input component's colours, commanded and applied, in order (the arm's u magenta, its
+/// applied u green).
+const INPUT_COLOURS: [(Rgb, Rgb); 3] =
+    [((255, 60, 200), (120, 255, 120)), ((80, 220, 255), (255, 200, 60)), ((255, 120, 80), (180, 255, 200))];
+
+/// The state signals: the arm's angle and velocity, or each component of another system by its
+/// name (`signals/state/<name>`).
+fn state_signals(input: &RecordingInput<'_>) -> Vec<Signal> {
+    if input.arm_length_m.is_some() {
+        return vec![
+            Signal::new("signals/state/theta".into(), "theta (rad)".into(), STATE_COLOURS[0], |r| r.state(0)),
+            Signal::new("signals/state/omega".into(), "theta' (rad/s)".into(), STATE_COLOURS[1], |r| {
+                r.state(1)
+            }),
+        ];
+    }
+    let colours = STATE_COLOURS.iter().cycle();
+    input
+        .state_names
+        .iter()
+        .zip(colours)
+        .enumerate()
+        .map(|(i, (name, colour))| {
+            Signal::new(format!("signals/state/{name}"), name.clone(), *colour, move |r| r.state(i))
+        })
+        .collect()
+}
 
 /// The signals a world has: the state, the commanded input, and the applied input and the
 /// delayed term only where its delays make them differ from the commanded input and from 0.
-fn signals_of(delays: &Delays) -> Vec<Signal> {
+/// The arm's inputs are in rad/s²; another system's are named, in its own units. With several
+/// inputs each has its entity below `signals/input/commanded` (and `applied`).
+fn signals_of(input: &RecordingInput<'_>) -> Vec<Signal> {
+    let delays = input.delays;
     let has_input_delay = delays.input_delay_secs > 0.0;
     let has_delayed_term = delays.delayed_gain != 0.0 && delays.state_delay_secs > 0.0;
-    let mut signals: Vec<Signal> = vec![
-        ("signals/state/theta", "theta (rad)", (255, 160, 0), |r| r.x1),
-        ("signals/state/omega", "theta' (rad/s)", (0, 180, 255), |r| r.x2),
-    ];
-    let commanded = if has_input_delay { "commanded u (rad/s²)" } else { "u (rad/s²)" };
-    signals.push(("signals/input/commanded", commanded, (255, 60, 200), |r| r.u_commanded));
-    if has_input_delay {
-        let name = "applied u (rad/s², after the input delay r)";
-        signals.push(("signals/input/applied", name, (120, 255, 120), |r| r.u_applied));
+    let mut signals = state_signals(input);
+    let unit = if input.arm_length_m.is_some() { " (rad/s²)" } else { "" };
+    let several = input.input_names.len() > 1;
+    for (k, name) in input.input_names.iter().enumerate() {
+        let entity = |what: &str| {
+            if several { format!("signals/input/{what}/{name}") } else { format!("signals/input/{what}") }
+        };
+        let commanded =
+            if has_input_delay { format!("commanded {name}{unit}") } else { format!("{name}{unit}") };
+        let at = move |u: &[f64]| u.get(k).copied().unwrap_or(0.0);
+        let (commanded_colour, applied_colour) = INPUT_COLOURS[k % INPUT_COLOURS.len()];
+        signals
+            .push(Signal::new(entity("commanded"), commanded, commanded_colour, move |r| at(&r.u_commanded)));
+        if has_input_delay {
+            let applied = match unit {
+                "" => format!("applied {name} (after the input delay r)"),
+                _ => format!("applied {name} (rad/s², after the input delay r)"),
+            };
+            signals.push(Signal::new(entity("applied"), applied, applied_colour, move |r| at(&r.u_applied)));
+        }
     }
     if has_delayed_term {
-        let name = "delayed term alpha x2(t - Theta) (rad/s²)";
-        signals.push(("signals/input/delayed_term", name, (200, 200, 200), |r| r.delayed_term));
+        let j = delays.component(input.state_names.len());
+        let state = input.state_names.get(j).map_or("x", String::as_str);
+        let state = if input.arm_length_m.is_some() { "x2" } else { state };
+        let name = format!(
+            "delayed term alpha {state}(t - Theta){}",
+            if unit.is_empty() { "" } else { " (rad/s²)" }
+        );
+        signals.push(Signal::new("signals/input/delayed_term".into(), name, (200, 200, 200), |r| {
+            r.delayed_term
+        }));
     }
     signals
 }
 
-/// The state and the inputs at every physics step.
-fn log_physics_rate(rec: &RecordingStream, rows: &[PhysicsRow], delays: &Delays) -> Logged {
-    for (entity, name, colour, value) in signals_of(delays) {
-        let values: Vec<f64> = rows.iter().map(value).collect();
-        rec.log_static(entity, &series(name, colour))?;
-        rec.send_columns(entity, sim_time(rows), Scalars::new(values).columns_of_unit_batches()?)?;
+/// Sends every physics-rate signal as one column on `sim_time`.
+fn log_physics_rate(rec: &RecordingStream, input: &RecordingInput<'_>, rows: &[PhysicsRow]) -> Logged {
+    for signal in signals_of(input) {
+        let values: Vec<f64> = rows.iter().map(|r| (signal.value)(r)).collect();
+        rec.log_static(signal.entity.as_str(), &series(&signal.name, signal.colour))?;
+        rec.send_columns(
+            signal.entity.as_str(),
+            sim_time(rows),
+            Scalars::new(values).columns_of_unit_batches()?,
+        )?;
     }
     Ok(())
 }

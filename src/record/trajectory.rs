@@ -87,7 +87,7 @@ fn log_state(rec: &RecordingStream, rows: &[PhysicsRow]) -> Logged {
         "state_space/plane/state",
         &Points2D::update_fields().with_colors([palette::STATE.color()]).with_radii([0.012]),
     )?;
-    let state_points: Vec<[f32; 2]> = rows.iter().map(|r| [r.x1 as f32, r.x2 as f32]).collect();
+    let state_points: Vec<[f32; 2]> = rows.iter().map(PhysicsRow::plane).collect();
     rec.send_columns(
         "state_space/plane/state",
         sim_time(rows),

@@ -24,7 +24,7 @@ use crate::error::{Error, Result};
 use crate::model::expression::ExpressionSystem;
 use crate::model::{Arm, DcDc, Dynamics, Vehicle};
 use crate::plant::rapier::{ArmPhysics, Rod, arm_plant};
-use crate::plant::{Delays, Plant, PlantKind, divergence_box};
+use crate::plant::{Delays, OdePlant, Plant, PlantKind, divergence_box};
 use crate::space::grid::Partition;
 use crate::space::quantize::Quantizer;
 use crate::synthesis::controller::SynthesisKind;
@@ -121,6 +121,14 @@ impl Dynamics for System {
 
     fn parameters(&self) -> Vec<(String, f64)> {
         self.dynamics().parameters()
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.dynamics().state_names()
+    }
+
+    fn input_names(&self) -> Vec<String> {
+        self.dynamics().input_names()
     }
 }
 
@@ -219,7 +227,6 @@ impl World {
             abstraction::abstraction(&ctx, &raw.abstraction, &sets, system.dynamics(), delay_model)?;
         let inputs = sets.inputs.input_ids().map(|u| sets.inputs.input(u));
         system::prepare_growth(&ctx, &mut system, &sets.partition.domain(), inputs, abstraction.tau_secs)?;
-        let dynamics = system.dynamics();
         let check = abstraction::check(&ctx, &raw.check, abstraction.nominal_substeps)?;
         let simulation = run::simulation(&ctx, &raw.simulation, abstraction.tau_secs)?;
         // The paper's pattern of waypoints (±phi, 0), (0, ±phi) is for the arm's plane, and for
@@ -231,9 +238,8 @@ impl World {
         };
         let physics = run::physics(&ctx, &raw.plant)?;
         let initial_state = spec.as_ref().map(|s| s.initial_state.as_slice());
-        let input_dim = dynamics.input_dim();
         let delays =
-            run::delays(&ctx, &raw.delays, initial_state, &sets.state_set, input_dim, simulation.dt_secs)?;
+            run::delays(&ctx, &raw.delays, initial_state, &sets.state_set, &system, simulation.dt_secs)?;
         let time_delay = time_delay::time_delay(
             &ctx,
             &raw.abstraction,
@@ -285,18 +291,27 @@ impl World {
         Rod::derive(self.arm()?, &self.physics).map_err(|e| ctx.rekey(e))
     }
 
-    /// The arm, or an error naming `system.kind` for the other systems: the plants (`run`,
-    /// `plant-check`) model the arm only.
+    /// The arm, or an error naming `system.kind` for the other systems: the Rapier plant and
+    /// `plant-check` model the arm only (the ODE plant runs any system).
     pub fn arm(&self) -> Result<&Arm> {
         match &self.system {
             System::Arm(arm) => Ok(arm),
             other => Err(Ctx::new(&self.file).err(
                 "system.kind",
                 format!(
-                    "\"{}\" has no plant: `run` and `plant-check` drive the arm (kind = \"arm\"); use abstract, check, synth or bench",
+                    "\"{}\" has no Rapier model: the Rapier plant and `plant-check` are the arm's (kind = \"arm\"); run it on its ODE with `--plant ode`",
                     other.dynamics().name()
                 ),
             )),
+        }
+    }
+
+    /// The plant `run` drives when none is asked for: the Rapier arm for the arm, the ODE for
+    /// every other system (which has no Rapier model).
+    pub fn default_plant(&self) -> PlantKind {
+        match self.system {
+            System::Arm(_) => PlantKind::Rapier,
+            _ => PlantKind::Ode,
         }
     }
 
@@ -308,19 +323,18 @@ impl World {
         let Some(spec) = &self.spec else {
             return Err(ctx.err("spec", "a run needs a [spec] section with initial_state"));
         };
-        if kind == PlantKind::Rapier {
-            self.rod()?;
-        }
-        let arm = self.arm()?;
-        arm_plant(
-            kind,
-            arm,
-            &self.physics,
-            &spec.initial_state,
-            self.simulation.dt_secs,
-            &self.delays,
-            Some(divergence_box(&self.state_set)),
-        )
-        .map_err(|e| ctx.rekey(e))
+        let (x0, dt_secs, divergence) =
+            (&spec.initial_state, self.simulation.dt_secs, Some(divergence_box(&self.state_set)));
+        let plant: Result<Box<dyn Plant + '_>> = match kind {
+            PlantKind::Rapier => {
+                self.rod()?;
+                arm_plant(kind, self.arm()?, &self.physics, x0, dt_secs, &self.delays, divergence)
+            }
+            PlantKind::Ode => {
+                OdePlant::with_delays(self.system.dynamics(), x0, dt_secs, &self.delays, divergence)
+                    .map(|p| Box::new(p) as Box<dyn Plant + '_>)
+            }
+        };
+        plant.map_err(|e| ctx.rekey(e))
     }
 }

@@ -3,11 +3,12 @@
 //! both plants apply. The delays themselves are range-checked by [`Delays::validate`], which names
 //! the world keys; this module supplies the point a history table must end at.
 
-use super::SimulationConfig;
 use super::context::Ctx;
 use super::schema::{RawDelays, RawHistory, RawPlant, RawSimulation};
+use super::{SimulationConfig, System};
 use crate::error::{Result, number};
 use crate::math::BoxN;
+use crate::model::Dynamics;
 use crate::plant::rapier::ArmPhysics;
 use crate::plant::{Delays, InitialHistory};
 
@@ -44,10 +45,12 @@ pub(super) fn delays(
     raw: &RawDelays,
     initial_state: Option<&[f64]>,
     state_set: &BoxN,
-    input_dim: usize,
+    system: &System,
     dt_secs: f64,
 ) -> Result<Delays> {
-    let delays = raw_delays(ctx, raw, input_dim)?;
+    let input_dim = system.input_dim();
+    let mut delays = raw_delays(ctx, raw, input_dim)?;
+    delays.delayed_component = delayed_component(ctx, raw, &delays, system)?;
     let x0 = match initial_state {
         Some(x0) => x0.to_vec(),
         None if matches!(delays.initial_history, InitialHistory::Table { .. }) => {
@@ -61,6 +64,40 @@ pub(super) fn delays(
     };
     delays.validate(&x0, input_dim, dt_secs).map_err(|e| ctx.rekey(e))?;
     Ok(delays)
+}
+
+/// `delays.delayed_state`: the state component j of the delayed term `alpha x_j(t - Theta)`, by
+/// name. The arm's is x2 (the Rapier arm's joint takes the term as a torque); an expression
+/// system with a delayed term must name it; the SCOTS systems default to their last component.
+fn delayed_component(
+    ctx: &Ctx<'_>,
+    raw: &RawDelays,
+    delays: &Delays,
+    system: &System,
+) -> Result<Option<usize>> {
+    let key = "delays.delayed_state";
+    let names = system.state_names();
+    let allowed = || names.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ");
+    let Some(name) = &raw.delayed_state else {
+        if matches!(system, System::Expression(_)) && delays.delayed_gain != 0.0 {
+            return Err(ctx.err(
+                key,
+                format!(
+                    "required with a delayed term (delays.delayed_gain = {}): the state x_j of x_j' = f_j + alpha x_j(t - Theta), one of {}",
+                    number(delays.delayed_gain),
+                    allowed()
+                ),
+            ));
+        }
+        return Ok(None);
+    };
+    let Some(j) = names.iter().position(|n| n == name) else {
+        return Err(ctx.err(key, format!("unknown state {name:?}; allowed: {}", allowed())));
+    };
+    if matches!(system, System::Arm(_)) && j + 1 != names.len() {
+        return Err(ctx.err(key, format!("the arm's delayed term is on its velocity: \"x2\", got {name:?}")));
+    }
+    Ok(Some(j))
 }
 
 /// The delays as given, with the initial history's form checked and the zero initial input as
@@ -85,5 +122,6 @@ fn raw_delays(ctx: &Ctx<'_>, raw: &RawDelays, input_dim: usize) -> Result<Delays
         state_delay_secs: raw.state_delay_secs,
         initial_input: raw.initial_input.clone().unwrap_or_else(|| vec![0.0; input_dim]),
         initial_history,
+        delayed_component: None,
     })
 }

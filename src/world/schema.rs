@@ -366,6 +366,7 @@ pub(super) struct RawDelays {
     pub(super) state_delay_secs: f64,
     pub(super) initial_input: Option<Vec<f64>>,
     pub(super) initial_history: Option<RawHistory>,
+    pub(super) delayed_state: Option<String>,
 }
 
 /// `initial_history = "constant"` or `initial_history = { times_secs = [...], states = [...] }`.

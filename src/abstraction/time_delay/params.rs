@@ -86,7 +86,8 @@ pub struct DelaySteps {
     pub n_pending: usize,
     /// alpha, 1/s.
     pub gain: f64,
-    /// The delayed component j (read and written: `x_j' += alpha x_j(t - Theta)`), the last one.
+    /// The delayed component j (read and written: `x_j' += alpha x_j(t - Theta)`):
+    /// `delays.delayed_state`, else the last one.
     pub component: usize,
     /// The part of `r` past whole periods, as a fraction `f` of the period: the plant applies
     /// the oldest pending input on `[0, f tau)` and the next one on `[f tau, tau)`. 0 for a whole
@@ -149,7 +150,7 @@ impl DelaySteps {
             n_segments,
             n_pending: whole_pending + usize::from(input_fraction > 0.0),
             gain: delays.delayed_gain,
-            component: state_dim.saturating_sub(1),
+            component: delays.component(state_dim),
             input_fraction,
             state_fraction,
         })

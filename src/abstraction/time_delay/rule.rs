@@ -89,6 +89,14 @@ impl<D: Dynamics> Dynamics for DelayedDynamics<D> {
     fn parameters(&self) -> Vec<(String, f64)> {
         self.inner.parameters()
     }
+
+    fn state_names(&self) -> Vec<String> {
+        self.inner.state_names()
+    }
+
+    fn input_names(&self) -> Vec<String> {
+        self.inner.input_names()
+    }
 }
 
 /// The growth maps of one (applied input, delayed-term half-width): over the period and over one

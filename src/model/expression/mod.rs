@@ -5,11 +5,15 @@
 //! `parse.rs` reads one component (the grammar is in its doc); `program.rs` compiles all of them
 //! to one flat program, evaluated in `f64` for the vector field, in intervals with outward
 //! rounding for enclosures of f, and in intervals with forward-mode derivatives for enclosures of
-//! the Jacobian, from which a sound growth bound is read. Where f is undefined somewhere on a box
+//! the Jacobian, from which a sound growth bound is read; `kernel.rs` specialises the `f64`
+//! program to one input for the abstraction's flows, and `lanes.rs` runs it on several states at
+//! once. Where f is undefined somewhere on a box
 //! (a division by an interval holding 0, `log` or `sqrt` reaching below 0, `tan` across a pole)
 //! the interval evaluations refuse with an error naming the component and the column, rather
 //! than guess.
 
+mod kernel;
+mod lanes;
 mod parse;
 mod program;
 mod system;

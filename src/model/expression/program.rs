@@ -157,7 +157,7 @@ fn key(op: &Op) -> (u8, u64, u64, u64) {
 /// An operation as the `f64` evaluation runs it: one flat match (no second dispatch on the
 /// operator or the function, which an interpreter pays for in mispredicted jumps), 16 bytes.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Code {
+pub(super) enum Code {
     Const(f64),
     State(u32),
     Input(u32),
@@ -182,7 +182,7 @@ enum Code {
 
 impl Code {
     /// The operand of a libm function (worth remembering), if this is one.
-    fn transcendental_operand(self) -> Option<u32> {
+    pub(super) fn transcendental_operand(self) -> Option<u32> {
         match self {
             Code::Sin(a)
             | Code::Cos(a)
@@ -225,7 +225,7 @@ impl Code {
     /// The value from the registers before it: the same operations as [`Function::apply`] and
     /// [`binary`], so the same bits.
     #[inline(always)]
-    fn value(self, x: &[f64], u: &[f64], registers: &[f64]) -> f64 {
+    pub(super) fn value(self, x: &[f64], u: &[f64], registers: &[f64]) -> f64 {
         let v = |a: u32| registers[a as usize];
         match self {
             Code::Const(c) => c,
@@ -580,30 +580,19 @@ impl Program {
         self.outputs_into(dx, registers);
     }
 
-    /// [`Program::eval_varying`] for the calls of one flow, which keep `registers` and `memo`
-    /// (both [`Program::len`] long, `memo` all `None` at first): a function of one argument
-    /// whose argument has the same bits as at the previous call keeps its value instead of
-    /// calling libm again (RK4's second and third stages often share an angle, as the
-    /// hand-written vehicle exploits). The same bits as [`Program::eval`].
-    pub fn eval_varying_memo(
-        &self,
-        x: &[f64],
-        u: &[f64],
-        dx: &mut [f64],
-        registers: &mut [f64],
-        memo: &mut [Option<u64>],
-    ) {
-        for &(r, code) in &self.varying {
-            if let Some(a) = code.transcendental_operand() {
-                let bits = registers[a as usize].to_bits();
-                if memo[r as usize] == Some(bits) {
-                    continue;
-                }
-                memo[r as usize] = Some(bits);
-            }
-            registers[r as usize] = code.value(x, u, registers);
-        }
-        self.outputs_into(dx, registers);
+    /// The operations that read no state, with their registers.
+    pub(super) fn fixed(&self) -> &[(u32, Code)] {
+        &self.fixed
+    }
+
+    /// The operations that read the state, with their registers, in order.
+    pub(super) fn varying(&self) -> &[(u32, Code)] {
+        &self.varying
+    }
+
+    /// The register of each component of f.
+    pub(super) fn outputs(&self) -> &[u32] {
+        &self.outputs
     }
 
     fn outputs_into(&self, dx: &mut [f64], registers: &[f64]) {

@@ -12,6 +12,8 @@ use std::collections::HashMap;
 
 use nalgebra::DMatrix;
 
+use super::kernel::Kernel;
+use super::lanes::LaneScratch;
 use super::{ExpressionError, Names, Program, compile};
 use crate::math::interval::Interval;
 use crate::math::{BoxN, Rk4};
@@ -23,6 +25,16 @@ const STACK_REGISTERS: usize = 64;
 
 thread_local! {
     static REGISTERS: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+    static FLOW: std::cell::RefCell<FlowScratch> = std::cell::RefCell::new(FlowScratch::default());
+}
+
+/// What the flows of one thread reuse from call to call: the one-state flow's registers and
+/// remembered libm arguments, and the lanes' scratch.
+#[derive(Debug, Default)]
+struct FlowScratch {
+    registers: Vec<f64>,
+    memo: Vec<Option<u64>>,
+    lanes: LaneScratch,
 }
 
 /// A system `x' = f(x, u)` written as expressions.
@@ -33,6 +45,8 @@ pub struct ExpressionSystem {
     program: Program,
     /// `L(u)` per input (keyed by the input's bits), from [`ExpressionSystem::prepare`].
     growth: HashMap<Vec<u64>, DMatrix<f64>>,
+    /// The program specialised to each prepared input (`kernel.rs`), with the input's bits.
+    kernels: Vec<(Vec<u64>, Kernel)>,
 }
 
 /// Why a growth bound could not be derived: where f (or its Jacobian) is undefined, or that no
@@ -67,7 +81,13 @@ impl ExpressionSystem {
     /// later, by [`ExpressionSystem::prepare`], once the domain, the inputs and tau are known.
     pub fn new(names: Names, f: &[String]) -> Result<ExpressionSystem, ExpressionError> {
         let program = compile(f, &names)?;
-        Ok(ExpressionSystem { names, sources: f.to_vec(), program, growth: HashMap::new() })
+        Ok(ExpressionSystem {
+            names,
+            sources: f.to_vec(),
+            program,
+            growth: HashMap::new(),
+            kernels: Vec::new(),
+        })
     }
 
     /// The names.
@@ -97,8 +117,22 @@ impl ExpressionSystem {
         for u in inputs {
             let l = self.derive_growth(domain, u, tau_secs)?;
             self.growth.insert(bits(u), l);
+            self.kernels.push((bits(u), self.program.kernel(u)));
         }
         Ok(())
+    }
+
+    /// Runs `run` with the program specialised to `u`: the prepared input's kernel, or one made
+    /// now for an input that was not prepared.
+    fn with_kernel<T>(&self, u: &[f64], run: impl FnOnce(&Kernel) -> T) -> T {
+        let prepared = self
+            .kernels
+            .iter()
+            .find(|(key, _)| key.len() == u.len() && key.iter().zip(u).all(|(k, v)| *k == v.to_bits()));
+        match prepared {
+            Some((_, kernel)) => run(kernel),
+            None => run(&self.program.kernel(u)),
+        }
     }
 
     /// `L(u)` over the solutions from `domain` in one period of `tau_secs`.
@@ -199,22 +233,42 @@ impl Dynamics for ExpressionSystem {
         }
     }
 
-    /// RK4 with the operations that read no state (the input's terms) computed once per period,
-    /// not four times per substep, and libm calls on an unchanged argument remembered
-    /// ([`Program::eval_varying_memo`]): the same bits as the generic RK4 of [`Dynamics::rhs`].
+    /// RK4 of the program specialised to `u` (`kernel.rs`: what reads no state computed once per
+    /// period, not four times per substep, and the terms `u` switches off dropped), with libm
+    /// calls on an unchanged argument remembered: the values of the generic RK4 of
+    /// [`Dynamics::rhs`] (the same bits, but for the sign of a zero and a 0 times an infinity
+    /// the kernel leaves out).
     fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, rk4: &mut Rk4) {
-        let len = self.program.len();
-        let scratch = std::cell::RefCell::new((vec![0.0; len], vec![None; len]));
-        self.program.eval_fixed(u, &mut scratch.borrow_mut().0);
-        rk4.integrate(
-            |x, dx| {
-                let (registers, memo) = &mut *scratch.borrow_mut();
-                self.program.eval_varying_memo(x, u, dx, registers, memo)
-            },
-            x,
-            duration_secs,
-            substeps,
-        );
+        self.with_kernel(u, |kernel| {
+            FLOW.with(|scratch| {
+                let mut scratch = scratch.borrow_mut();
+                let FlowScratch { registers, memo, .. } = &mut *scratch;
+                registers.resize(kernel.len, 0.0);
+                memo.clear();
+                memo.resize(kernel.len, None);
+                kernel.set_constants(registers);
+                let cell = std::cell::RefCell::new((registers, memo));
+                rk4.integrate(
+                    |x, dx| {
+                        let (registers, memo) = &mut *cell.borrow_mut();
+                        kernel.eval_memo(x, u, dx, registers, memo)
+                    },
+                    x,
+                    duration_secs,
+                    substeps,
+                );
+            })
+        });
+    }
+
+    /// [`ExpressionSystem::flow`] on [`LANES`](crate::model::LANES) states at once, each
+    /// operation decoded once for all of them (`lanes.rs`): the same bits per lane as `flow`.
+    fn flow_lanes(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
+        self.with_kernel(u, |kernel| {
+            FLOW.with(|scratch| {
+                kernel.flow_lanes(x, u, duration_secs, substeps, &mut scratch.borrow_mut().lanes)
+            })
+        });
     }
 
     /// `L(u)` from [`ExpressionSystem::prepare`]. For an input it was not prepared for (none of
@@ -249,5 +303,13 @@ impl Dynamics for ExpressionSystem {
 
     fn parameters(&self) -> Vec<(String, f64)> {
         self.names.parameters.clone()
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.names.states.clone()
+    }
+
+    fn input_names(&self) -> Vec<String> {
+        self.names.inputs.clone()
     }
 }

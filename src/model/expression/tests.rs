@@ -200,22 +200,44 @@ fn enclosures_and_jacobians_hold_on_random_systems() {
     }
 }
 
-/// The flow (state-free operations once per period, libm calls remembered) gives the same bits
-/// as the generic RK4 of `rhs`, on random systems.
+/// The flow (state-free operations once per period, libm calls remembered), one state or
+/// [`LANES`](crate::model::LANES) at once, gives the same bits as the generic RK4 of `rhs`, on
+/// random systems.
 #[test]
 fn the_specialised_flow_is_the_generic_rk4_bit_for_bit() {
     use crate::math::Rk4;
-    let n = names(&["x1", "x2", "x3"], &["u"], &[("a", 0.7)]);
+    use crate::model::LANES;
     let mut rng = SplitMix64::new(77);
-    for _ in 0..100 {
-        let f: Vec<String> = (0..3).map(|_| random_expression(&mut rng, 3)).collect();
-        let system = ExpressionSystem::new(n.clone(), &f).unwrap_or_else(|e| panic!("{f:?}: {e}"));
-        let x0 = [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
-        let u = [rng.uniform(-1.0, 1.0)];
-        let (mut fast, mut generic) = (x0, x0);
-        system.flow(&mut fast, &u, 0.2, 7, &mut Rk4::new(3));
-        Rk4::new(3).integrate(|x, dx| system.rhs(x, &u, dx), &mut generic, 0.2, 7);
-        assert_eq!(fast.map(f64::to_bits), generic.map(f64::to_bits), "{f:?}");
+    // Three states (lanes on arrays of a fixed size) and five (lanes on slices); the random
+    // expressions read x1 to x3.
+    for dim in [3, 5] {
+        let states = ["x1", "x2", "x3", "x4", "x5"];
+        let n = names(&states[..dim], &["u"], &[("a", 0.7)]);
+        for _ in 0..100 {
+            let f: Vec<String> = (0..dim).map(|_| random_expression(&mut rng, 3)).collect();
+            let system = ExpressionSystem::new(n.clone(), &f).unwrap_or_else(|e| panic!("{f:?}: {e}"));
+            let x0: Vec<f64> = (0..dim).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let u = [rng.uniform(-1.0, 1.0)];
+            let (mut fast, mut generic) = (x0.clone(), x0);
+            system.flow(&mut fast, &u, 0.2, 7, &mut Rk4::new(dim));
+            Rk4::new(dim).integrate(|x, dx| system.rhs(x, &u, dx), &mut generic, 0.2, 7);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&generic), "{f:?}");
+            // LANES states at once (two of them equal, so that a lane's remembered libm
+            // argument is its own, not a neighbour's): each lane the generic RK4's bits, 1 and
+            // 7 substeps.
+            let mut lanes: Vec<f64> = (0..dim * LANES).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            lanes.copy_within(0..dim, dim);
+            for substeps in [1, 7] {
+                let mut together = lanes.clone();
+                system.flow_lanes(&mut together, &u, 0.2, substeps, &mut Rk4::new(dim));
+                let mut one_by_one = lanes.clone();
+                for state in one_by_one.chunks_exact_mut(dim) {
+                    Rk4::new(dim).integrate(|x, dx| system.rhs(x, &u, dx), state, 0.2, substeps);
+                }
+                assert_eq!(bits(&together), bits(&one_by_one), "{f:?}, {substeps} substeps");
+            }
+        }
     }
 }
 
@@ -233,4 +255,70 @@ fn a_stiff_field_is_enclosed_over_pieces_of_the_period() {
     assert_eq!(whole, Ok(None), "one piece does not settle");
     let l = system.derive_growth(&domain, &[], 0.3).expect("pieces settle");
     assert!((l[(0, 0)] + 20.0).abs() < 1e-12, "{l}");
+}
+
+/// `kernel.rs` by hand: DC-DC's two modes written `(2 - u) * (...) + (u - 1) * (...)` run one
+/// mode's field per input (the other multiplied by 0 is dropped, the factor 1 too), and
+/// `cos(x1 + u)` with `sin(x1 + u)` is one `sin_cos`.
+#[test]
+fn a_kernel_runs_only_what_its_input_leaves() {
+    let n = names(&["x1", "x2"], &["u"], &[]);
+    let p = program(&["(2 - u) * (-0.5 * x1 + 1) + (u - 1) * (-2 * x1 - 3 * x2 + 1)", "x2"], &n);
+    // Reading x1 and x2, then u = 1: -0.5 * x1 + 1 (a product and a sum); u = 2:
+    // -2 * x1 - 3 * x2 + 1 (two products, a difference and a sum).
+    for (u, operations, x, expected) in [(1.0, 4, [2.0, 4.0], [0.0, 4.0]), (2.0, 6, [2.0, 4.0], [-15.0, 4.0])]
+    {
+        let kernel = p.kernel(&[u]);
+        assert_eq!(kernel.operations(), operations, "u = {u}: {kernel:?}");
+        let mut registers = vec![0.0; kernel.len];
+        kernel.set_constants(&mut registers);
+        let mut dx = [0.0; 2];
+        kernel.eval_memo(&x, &[u], &mut dx, &mut registers, &mut vec![None; kernel.len]);
+        assert_eq!(dx, expected, "u = {u}");
+    }
+    let p = program(&["cos(x1 + u) * x2", "sin(x1 + u)"], &names(&["x1", "x2"], &["u"], &[]));
+    // Reading x1 and x2, x1 + u, one sin_cos, the product.
+    assert_eq!(p.kernel(&[0.3]).operations(), 5);
+}
+
+/// On random systems and inputs that switch terms off (0, 1) or not, a kernel's f is the full
+/// program's as real numbers (equal with `==`: a zero's sign may differ), one state at a time and
+/// on lanes.
+#[test]
+fn a_kernel_computes_the_full_program() {
+    use crate::model::LANES;
+    let n = names(&["x1", "x2", "x3"], &["u"], &[("a", 0.7)]);
+    let mut rng = SplitMix64::new(99);
+    for trial in 0..300 {
+        let f: Vec<String> = (0..3).map(|_| random_expression(&mut rng, 3)).collect();
+        let p = compile(&f, &n).unwrap_or_else(|e| panic!("{f:?}: {e}"));
+        let u = [[0.0, 1.0, -1.0, rng.uniform(-1.0, 1.0)][trial % 4]];
+        let kernel = p.kernel(&u);
+        let mut registers = vec![0.0; kernel.len];
+        kernel.set_constants(&mut registers);
+        let mut lanes = vec![[0.0; LANES]; kernel.len];
+        kernel.set_constants_lanes(&mut lanes);
+        let xs: Vec<[f64; 3]> = (0..LANES).map(|_| [0; 3].map(|_| rng.uniform(-1.0, 1.0))).collect();
+        let mut x_lanes = [[0.0; LANES]; 3];
+        for (lane, x) in xs.iter().enumerate() {
+            for i in 0..3 {
+                x_lanes[i][lane] = x[i];
+            }
+        }
+        let mut dx_lanes = [[0.0; LANES]; 3];
+        kernel.eval_lanes(&x_lanes, &u, &mut dx_lanes, &mut lanes, &mut vec![[None; LANES]; kernel.len]);
+        for (lane, x) in xs.iter().enumerate() {
+            let full = eval(&p, x, &u);
+            let mut dx = [0.0; 3];
+            kernel.eval_memo(x, &u, &mut dx, &mut registers, &mut vec![None; kernel.len]);
+            for i in 0..3 {
+                let same = |a: f64, b: f64| a == b || (a.is_nan() && b.is_nan());
+                assert!(
+                    same(dx[i], full[i]) && same(dx_lanes[i][lane], full[i]),
+                    "{f:?} at {x:?}, u = {u:?}: {dx:?} lanes {:?} against {full:?}",
+                    dx_lanes.map(|d| d[lane])
+                );
+            }
+        }
+    }
 }
