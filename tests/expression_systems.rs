@@ -37,6 +37,20 @@ fn the_arm_as_expressions_is_the_arm_abstraction_and_controller() {
         assert_eq!(a[key], b[key], "{key}");
     }
     assert_eq!(b["transitions"], 1831);
+    // The export carries f as written, with the names and the parameters it reads.
+    let export = temp_dir("expression-export").join("model.json");
+    let out = symbench(&["abstract", arg(&expression), "--export", arg(&export)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&export).expect("written")).expect("json");
+    let system = &e["system"];
+    assert_eq!(system["f"], serde_json::json!(["x2", "-m * sin(x1) - l * x2 + u"]));
+    assert_eq!(
+        (system["states"].clone(), system["inputs"].clone()),
+        (serde_json::json!(["x1", "x2"]), serde_json::json!(["u"]))
+    );
+    assert_eq!(system["parameters"], serde_json::json!({"l": 1.5, "m": 1.96}));
+    assert_eq!(symbench(&["verify", arg(&export)]).status.code(), Some(0));
     let synth = |w: &std::path::Path| json_of(&symbench(&["synth", arg(w), "--json"]));
     let (a, b) = (synth(&world("paper-delay-free.toml")), synth(&expression));
     assert_eq!(a["winning_cells"], b["winning_cells"]);

@@ -64,16 +64,23 @@ fn write_document(
     Ok(())
 }
 
-/// The system's name, dimensions and parameters, as both exports give them.
+/// The system as both exports give it: name, dimensions, parameters, the components' names,
+/// and for a system written as expressions its f.
 pub(crate) fn system_json(dynamics: &dyn crate::model::Dynamics) -> serde_json::Value {
     let parameters: serde_json::Map<String, serde_json::Value> =
         dynamics.parameters().into_iter().map(|(k, v)| (k, serde_json::json!(v))).collect();
-    serde_json::json!({
+    let mut system = serde_json::json!({
         "name": dynamics.name(),
         "state_dim": dynamics.state_dim(),
         "input_dim": dynamics.input_dim(),
         "parameters": parameters,
-    })
+        "states": dynamics.state_names(),
+        "inputs": dynamics.input_names(),
+    });
+    if let Some(f) = dynamics.expressions() {
+        system["f"] = serde_json::json!(f);
+    }
+    system
 }
 
 /// The `domain`, `cells` (with bounds, `q` and, for zoom cells, `zoom_parent`) and `inputs`

@@ -101,6 +101,13 @@ pub trait Dynamics: Send + Sync {
             m => (1..=m).map(|i| format!("u{i}")).collect(),
         }
     }
+
+    /// f as written in the world file, one expression per state component, for a system
+    /// written as expressions (exports carry it, so that an independent checker can integrate
+    /// it); `None` for the hand-coded systems, which their name and parameters identify.
+    fn expressions(&self) -> Option<Vec<String>> {
+        None
+    }
 }
 
 /// A reference to a system is the system.
@@ -155,6 +162,10 @@ impl<D: Dynamics + ?Sized> Dynamics for &D {
 
     fn input_names(&self) -> Vec<String> {
         (**self).input_names()
+    }
+
+    fn expressions(&self) -> Option<Vec<String>> {
+        (**self).expressions()
     }
 }
 

@@ -130,6 +130,10 @@ impl Dynamics for System {
     fn input_names(&self) -> Vec<String> {
         self.dynamics().input_names()
     }
+
+    fn expressions(&self) -> Option<Vec<String>> {
+        self.dynamics().expressions()
+    }
 }
 
 impl System {

@@ -97,6 +97,10 @@ impl<D: Dynamics> Dynamics for DelayedDynamics<D> {
     fn input_names(&self) -> Vec<String> {
         self.inner.input_names()
     }
+
+    fn expressions(&self) -> Option<Vec<String>> {
+        self.inner.expressions()
+    }
 }
 
 /// The growth maps of one (applied input, delayed-term half-width): over the period and over one

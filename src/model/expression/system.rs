@@ -312,4 +312,8 @@ impl Dynamics for ExpressionSystem {
     fn input_names(&self) -> Vec<String> {
         self.names.inputs.clone()
     }
+
+    fn expressions(&self) -> Option<Vec<String>> {
+        Some(self.sources.clone())
+    }
 }
