@@ -54,31 +54,26 @@ fn log_step_rate(rec: &RecordingStream, trace: &Trace) -> Logged {
     Ok(())
 }
 
+/// A series colour.
+type Rgb = (u8, u8, u8);
+
 /// A physics-rate signal: its entity, its series' name and colour, and its value in a row.
 struct Signal {
     entity: String,
     name: String,
-    colour: (u8, u8, u8),
+    colour: Rgb,
     value: Box<dyn Fn(&PhysicsRow) -> f64>,
 }
 
 impl Signal {
-    fn new(
-        entity: String,
-        name: String,
-        colour: (u8, u8, u8),
-        value: impl Fn(&PhysicsRow) -> f64 + 'static,
-    ) -> Self {
+    fn new(entity: String, name: String, colour: Rgb, value: impl Fn(&PhysicsRow) -> f64 + 'static) -> Self {
         Signal { entity, name, colour, value: Box::new(value) }
     }
 }
 
 /// The state components' colours, in order (the arm's angle orange, its velocity blue).
-const STATE_COLOURS: [(u8, u8, u8); 6] =
+const STATE_COLOURS: [Rgb; 6] =
     [(255, 160, 0), (0, 180, 255), (255, 225, 80), (190, 140, 255), (120, 230, 140), (255, 110, 180)];
-
-/// A series colour.
-type Rgb = (u8, u8, u8);
 
 /// Each input component's colours, commanded and applied, in order (the arm's u magenta, its
 /// applied u green).
@@ -140,11 +135,7 @@ fn signals_of(input: &RecordingInput<'_>) -> Vec<Signal> {
     if has_delayed_term {
         let j = delays.component(input.state_names.len());
         let state = input.state_names.get(j).map_or("x", String::as_str);
-        let state = if input.arm_length_m.is_some() { "x2" } else { state };
-        let name = format!(
-            "delayed term alpha {state}(t - Theta){}",
-            if unit.is_empty() { "" } else { " (rad/s²)" }
-        );
+        let name = format!("delayed term alpha {state}(t - Theta){unit}");
         signals.push(Signal::new("signals/input/delayed_term".into(), name, (200, 200, 200), |r| {
             r.delayed_term
         }));

@@ -151,11 +151,10 @@ impl Code {
             Code::Sub(a, b) if zero(a) => Simplified::Run(Code::Neg(b)),
             code => match code.operands() {
                 [Some(a), b] if k(a).is_some() && b.is_none_or(|b| k(b).is_some()) => {
-                    let mut registers = vec![0.0; known.len()];
-                    for r in [Some(a), b].into_iter().flatten() {
-                        registers[r as usize] = k(r).unwrap_or(0.0);
-                    }
-                    Simplified::Known(code.value(&[], &[], &registers))
+                    // The operation on two registers holding the operands' values.
+                    let registers = [k(a).unwrap_or(0.0), b.and_then(k).unwrap_or(0.0)];
+                    let local = code.renamed(|r| u32::from(r != a));
+                    Simplified::Known(local.value(&[], &[], &registers))
                 }
                 _ => Simplified::Run(code),
             },
