@@ -517,3 +517,55 @@ fn a_system_written_as_expressions_records_its_own_components() {
     assert!(!c.rows.contains_key("/signals/state/theta"));
     assert!(c.text_rows.iter().any(|t| t.contains("3 dimensions; the view shows (p, v)")));
 }
+
+/// A tank of one state (its level h, draining as sqrt(h), filled at the rate q) with an input
+/// delay and a delayed term on h: the plane draws its cells on a band, and nothing in the
+/// recording assumes a second state.
+const ONE_STATE: &str = r#"
+[system]
+kind = "expression"
+states = ["h"]
+inputs = ["q"]
+f = ["-0.5 * sqrt(h) + q"]
+
+[state]
+lo = [1.0]
+hi = [4.0]
+quantizer = { kind = "uniform", eta = 0.05 }
+
+[input]
+lo = [0.0]
+hi = [1.5]
+quantizer = { kind = "uniform", eta = 0.25 }
+
+[abstraction]
+tau_secs = 0.5
+
+[spec]
+kind = "reach"
+initial_state = [3.5]
+target = { lo = [1.2], hi = [1.6], label = "level" }
+
+[delays]
+input_delay_secs = 0.5
+delayed_gain = 0.1
+state_delay_secs = 0.5
+delayed_state = "h"
+"#;
+
+#[test]
+fn a_system_of_one_state_with_delays_records() {
+    let world = write_world("one-state.toml", ONE_STATE);
+    let path = temp_dir("one-state").join("one.rrd");
+    let out = symbench(&["run", arg(&world), "--json", "--record", arg(&path)]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(
+        (j["abstraction"]["model"].as_str(), j["simulation"]["outcome"].as_str()),
+        (Some("time-delay"), Some("met"))
+    );
+    assert_eq!(j["simulation"]["delays"]["delayed_state"], "h");
+    let c = read(&path);
+    assert!(c.on_sim_time.contains("/signals/state/h"), "{:?}", c.on_sim_time);
+    assert!(c.boxes.get("/state_space/plane/partition").is_some_and(|n| *n > 0));
+}

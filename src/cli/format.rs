@@ -1,6 +1,6 @@
 //! Formatting shared by the commands' human output.
 
-use symbench::plant::Delays;
+use symbench::model::Dynamics;
 use symbench::space::grid::Partition;
 use symbench::world::World;
 
@@ -34,16 +34,18 @@ pub fn cells_line(partition: &Partition) -> String {
     )
 }
 
-/// The delays of eq. (21) in words.
-pub fn delays_label(delays: &Delays) -> String {
+/// The world's delays of eq. (21) in words, the delayed term on the state it acts on.
+pub fn delays_label(world: &World) -> String {
+    let delays = &world.delays;
     if delays.is_delay_free() {
-        "none (eq. (18)-(19))".to_string()
-    } else {
-        format!(
-            "eq. (21): input delay r = {} s, delayed term {} x2(t - {} s)",
-            delays.input_delay_secs, delays.delayed_gain, delays.state_delay_secs
-        )
+        return "none (eq. (18)-(19))".to_string();
     }
+    let names = world.system.state_names();
+    let state = names.get(delays.component(names.len())).map_or("x", String::as_str);
+    format!(
+        "eq. (21): input delay r = {} s, delayed term {} {state}(t - {} s)",
+        delays.input_delay_secs, delays.delayed_gain, delays.state_delay_secs
+    )
 }
 
 /// The plant in words: the rod and its physics for Rapier, the integrator for the ODE.

@@ -37,7 +37,7 @@ pub fn run(path: &Path, cells: usize, as_json: bool) -> Outcome {
         let h = &report.horizon;
         println!("world        {}", world.name);
         println!("plants       {} against ode (RK4)", plant_label(&world, "rapier"));
-        println!("delays       {}", delays_label(&world.delays));
+        println!("delays       {}", delays_label(&world));
         println!(
             "one period   {} cells x {} inputs = {} runs of tau = {} s from cell centres",
             p.n_cells, p.n_inputs, p.n_runs, world.abstraction.tau_secs

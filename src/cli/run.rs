@@ -74,7 +74,7 @@ fn print_summary(world: &World, report: &RunReport<'_>) {
         println!("initial      {}", no_controller_message(world, s));
     }
     println!("plant        {}", plant_label(world, trace.plant));
-    println!("delays       {}", delays_label(&world.delays));
+    println!("delays       {}", delays_label(world));
     println!("guarantee    {}", report.guarantee.reason);
     if !world.delays.is_delay_free() {
         println!(

@@ -100,7 +100,7 @@ fn log_knots(
 /// Whether an older knot's box is a band over the whole domain in x1 (the sound rule keeps only
 /// the x2 range of a history segment) rather than a cell (the paper's rule).
 fn is_band(b: &BoxN, domain: &BoxN) -> bool {
-    b.lo[0] <= domain.lo[0] && b.hi[0] >= domain.hi[0]
+    b.dim() > 1 && b.lo[0] <= domain.lo[0] && b.hi[0] >= domain.hi[0]
 }
 
 /// An older knot as the relation keeps it: a band becomes a vertical bar over its x2 range,

@@ -16,10 +16,23 @@ pub(super) fn p2(x: &[f64]) -> [f32; 2] {
     [x[0] as f32, x.get(1).copied().unwrap_or(0.0) as f32]
 }
 
+/// Half the height of the band a one-dimensional state space is drawn on, around x2 = 0 (its
+/// points sit at x2 = 0, [`p2`]), in state units.
+const LINE_BAND: f64 = 0.1;
+
+/// A box as the plane draws it: its (x1, x2) corners, a one-dimensional box as its interval
+/// times the band `[-LINE_BAND, LINE_BAND]`.
+pub(super) fn plane_corners(b: &BoxN) -> ([f32; 2], [f32; 2]) {
+    if b.dim() >= 2 {
+        return (p2(&b.lo), p2(&b.hi));
+    }
+    let band = LINE_BAND as f32;
+    ([b.lo[0] as f32, -band], [b.hi[0] as f32, band])
+}
+
 /// A box as the lower corner and size that [`rerun::Boxes2D`] takes.
 fn box_min_size(b: &BoxN) -> ([f32; 2], [f32; 2]) {
-    let lo = p2(&b.lo);
-    let hi = p2(&b.hi);
+    let (lo, hi) = plane_corners(b);
     (lo, [hi[0] - lo[0], hi[1] - lo[1]])
 }
 
@@ -48,14 +61,14 @@ pub(super) fn label_points(
 /// box's inside, where the cell-id labels at q and the waypoint labels stand.
 pub(super) fn lower_edge(b: &BoxN) -> [f32; 2] {
     let centre = p2(&b.centre());
-    [centre[0], p2(&b.lo)[1]]
+    [centre[0], plane_corners(b).0[1]]
 }
 
 /// The midpoint of a box's upper edge in the view: a label drawn below it stands inside the box,
 /// at its top, clear of a label on the lower edge of the same box.
 pub(super) fn upper_edge(b: &BoxN) -> [f32; 2] {
     let centre = p2(&b.centre());
-    [centre[0], p2(&b.hi)[1]]
+    [centre[0], plane_corners(b).1[1]]
 }
 
 /// The outline of a union of 2-D cells, as one two-point strip per side of a member whose
@@ -109,7 +122,7 @@ pub(super) fn set_instant(rec: &RecordingStream, k: usize, t_secs: f64) {
 
 /// A box as a closed line strip.
 pub(super) fn outline(b: &BoxN) -> Vec<[f32; 2]> {
-    let (lo, hi) = (p2(&b.lo), p2(&b.hi));
+    let (lo, hi) = plane_corners(b);
     vec![lo, [hi[0], lo[1]], hi, [lo[0], hi[1]], lo]
 }
 
@@ -124,7 +137,8 @@ pub(super) fn log_raster(
     draw_order: f32,
 ) -> std::result::Result<(), rerun::RecordingStreamError> {
     let domain = partition.domain();
-    let (w1, w2) = (domain.hi[0] - domain.lo[0], domain.hi[1] - domain.lo[1]);
+    let (lo, hi) = plane_corners(&domain);
+    let (w1, w2) = (f64::from(hi[0] - lo[0]), f64::from(hi[1] - lo[1]));
     let (nx, ny) = if w1 >= w2 {
         (RASTER_PIXELS, ((RASTER_PIXELS as f64 * w2 / w1).round() as usize).max(1))
     } else {
@@ -136,15 +150,15 @@ pub(super) fn log_raster(
     for row in 0..ny {
         for col in 0..nx {
             x[0] = domain.lo[0] + (col as f64 + 0.5) * d1;
-            x[1] = domain.lo[1] + (row as f64 + 0.5) * d2;
+            if let Some(x2) = x.get_mut(1) {
+                *x2 = domain.lo[1] + (row as f64 + 0.5) * d2;
+            }
             let c = partition.cell_of(&x).and_then(colour_of).map_or([0, 0, 0, 0], |c| c.to_array());
             rgba.extend_from_slice(&c);
         }
     }
-    let transform = rerun::Transform3D::from_translation_scale(
-        [domain.lo[0] as f32, domain.lo[1] as f32, 0.0],
-        [d1 as f32, d2 as f32, 1.0],
-    );
+    let transform =
+        rerun::Transform3D::from_translation_scale([lo[0], lo[1], 0.0], [d1 as f32, d2 as f32, 1.0]);
     let image = rerun::Image::from_rgba32(rgba, [nx as u32, ny as u32]).with_draw_order(draw_order);
     if static_ {
         rec.log_static(entity, &transform)?;

@@ -179,7 +179,10 @@ impl RecordingInput<'_> {
         match self.arm_length_m {
             Some(_) => Views::arm(self.has_pending_inputs()),
             None => Views {
-                state_plane: format!("State space ({} →, {} ↑)", name(0), name(1)),
+                state_plane: match self.state_names.len() {
+                    1 => format!("State space ({} →, drawn on a band)", name(0)),
+                    _ => format!("State space ({} →, {} ↑)", name(0), name(1)),
+                },
                 state_signals: format!("State ({})", self.state_names.join(", ")),
                 input_signals: format!("Inputs ({})", self.input_names.join(", ")),
                 pending_inputs: self.has_pending_inputs(),

@@ -146,8 +146,12 @@ impl ExpressionSystem {
             Box::new(GrowthFailure { input: u.to_vec(), region: region.clone(), region_is, error })
         };
         let (on_domain, on_reach) = ("the domain", "the box one period reaches from the domain");
+        let on_iterate = "a box the interval iteration of one period's solutions reached from the domain (the solutions need not reach it: a shorter abstraction.tau_secs, or a state set farther from where f is undefined, may avoid it)";
         let box_u = points(u);
-        let reach = self.period_enclosure(domain, &box_u, tau_secs).map_err(|e| fail(domain, on_domain, e))?.ok_or_else(|| {
+        let reach = self.period_enclosure(domain, &box_u, tau_secs).map_err(|(at, e)| {
+            let at = BoxN::new(at.iter().map(|i| i.lo).collect(), at.iter().map(|i| i.hi).collect());
+            if at == *domain { fail(domain, on_domain, e) } else { fail(&at, on_iterate, e) }
+        })?.ok_or_else(|| {
             let message = format!(
                 "no box holds one period's solutions from the domain (the interval iteration did not settle in up to {MAX_PIECES} pieces of the period): shorten abstraction.tau_secs or shrink the state set"
             );
@@ -172,13 +176,13 @@ impl ExpressionSystem {
     /// whole period if it settles, else the hull of enclosures over 2, 4, ... equal pieces,
     /// each piece starting from the previous piece's enclosure (which holds its end states). A
     /// damped or fast system, whose interval iteration over a long period grows faster than it
-    /// settles, settles over short pieces.
+    /// settles, settles over short pieces. An error carries the box f was undefined on.
     fn period_enclosure(
         &self,
         domain: &BoxN,
         u: &[Interval],
         tau_secs: f64,
-    ) -> Result<Option<Vec<Interval>>, ExpressionError> {
+    ) -> Result<Option<Vec<Interval>>, (Vec<Interval>, ExpressionError)> {
         let mut pieces = 1;
         while pieces <= MAX_PIECES {
             let h = tau_secs / pieces as f64;
@@ -186,7 +190,8 @@ impl ExpressionSystem {
             let mut hull = start.clone();
             let mut settled = true;
             for _ in 0..pieces {
-                match apriori_box(&start, h, |e| self.program.enclose(e, u))? {
+                match apriori_box(&start, h, |e| self.program.enclose(e, u).map_err(|err| (e.to_vec(), err)))?
+                {
                     Some(e) => {
                         hull = hull.iter().zip(&e).map(|(a, b)| a.hull(*b)).collect();
                         start = e;
