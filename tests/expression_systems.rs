@@ -159,3 +159,21 @@ delayed_state = "x1"
     let exact = (-(1.0f64 - 0.25)).exp();
     assert!((x[0] - exact).abs() < 1e-9 && x[1] == 0.5, "{x:?} against x1 = {exact}");
 }
+
+/// `compare` runs worlds that are not all the arm on the ODE unless told otherwise (it refused
+/// the whole sweep with the Rapier plant's error before); `--plant rapier` still refuses.
+#[test]
+fn compare_runs_expression_worlds_on_their_ode() {
+    let w = expression_paper_world("paper-compare.toml", "");
+    let sweep = ["--set", "input.quantizer.eta=0.2,0.25"];
+    let out = symbench(&[&["compare", arg(&w), "--json"][..], &sweep].concat());
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json_of(&out);
+    assert_eq!(j["plant"], "ode");
+    let rows = j["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 2);
+    assert!(rows.iter().all(|r| r["outcome"].is_string()), "{rows:?}");
+    let out = symbench(&[&["compare", arg(&w), "--plant", "rapier"][..], &sweep].concat());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("system.kind"));
+}

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 
 use serde_json::json;
 
-use symbench::job::compare::{CompareParams, Compared, Shard, compare, variants};
+use symbench::job::compare::{CompareParams, Compared, Shard, compare, default_plant, variants};
 use symbench::job::run::{DEFAULT_WORLD, DEFAULT_WORLD_PATH};
 use symbench::world::parse_sweep;
 
@@ -27,9 +27,9 @@ pub struct Args {
     /// Sweep a world key: `--set state.quantizer.eta=0.03,0.05` (repeatable; several give their product).
     #[arg(long = "set", value_name = "KEY=V1,V2,...", conflicts_with = "merge")]
     pub sets: Vec<String>,
-    /// The plant every variant runs on.
-    #[arg(long, value_enum, default_value_t = PlantChoice::Rapier)]
-    pub plant: PlantChoice,
+    /// The plant every variant runs on (default: rapier when every world is the arm, else ode).
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantChoice>,
     /// Also run `check` on every variant (its violations become a column).
     #[arg(long)]
     pub check: bool,
@@ -67,7 +67,7 @@ pub fn run(args: Args) -> Outcome {
     };
     let sweeps = args.sets.iter().map(|s| parse_sweep(s)).collect::<Result<Vec<_>, _>>()?;
     let params = CompareParams {
-        plant: args.plant.kind(),
+        plant: args.plant.map_or_else(|| default_plant(&worlds), PlantChoice::kind),
         check: args.check,
         record_dir: args.record,
         parallel: args.parallel,

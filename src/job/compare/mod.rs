@@ -67,6 +67,16 @@ pub fn variants(worlds: &[(PathBuf, String)], sweeps: &[(String, Vec<String>)]) 
     out
 }
 
+/// The plant a comparison runs on when none is asked for: the Rapier arm when every world is the
+/// arm, else the ODE, the plant every system has ([`World::default_plant`]). A world that does
+/// not parse counts as the arm here; its row reports the error.
+pub fn default_plant(worlds: &[(PathBuf, String)]) -> PlantKind {
+    let all_arms = worlds.iter().all(|(path, text)| {
+        World::parse(text, path).map_or(true, |w| w.default_plant() == PlantKind::Rapier)
+    });
+    if all_arms { PlantKind::Rapier } else { PlantKind::Ode }
+}
+
 /// How to compare.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CompareParams {
