@@ -41,7 +41,7 @@ pub fn delays_label(world: &World) -> String {
         return "none (eq. (18)-(19))".to_string();
     }
     let names = world.system.state_names();
-    let state = names.get(delays.component(names.len())).map_or("x", String::as_str);
+    let state = delays.delayed_state(&names).unwrap_or("x");
     format!(
         "eq. (21): input delay r = {} s, delayed term {} {state}(t - {} s)",
         delays.input_delay_secs, delays.delayed_gain, delays.state_delay_secs

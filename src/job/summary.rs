@@ -184,7 +184,7 @@ pub fn delays(world: &World) -> Value {
         "input_delay_secs": delays.input_delay_secs,
         "delayed_gain": delays.delayed_gain,
         "state_delay_secs": delays.state_delay_secs,
-        "delayed_state": names.get(delays.component(names.len())),
+        "delayed_state": delays.delayed_state(&names),
     })
 }
 

@@ -90,6 +90,11 @@ impl Delays {
         self.delayed_component.unwrap_or(state_dim.saturating_sub(1))
     }
 
+    /// The name of that component among the system's `state_names`.
+    pub fn delayed_state<'a>(&self, state_names: &'a [String]) -> Option<&'a str> {
+        state_names.get(self.component(state_names.len())).map(String::as_str)
+    }
+
     /// Whether the plant is the delay-free system (r = 0 and alpha = 0).
     pub fn is_delay_free(&self) -> bool {
         self.input_delay_secs == 0.0 && self.delayed_gain == 0.0

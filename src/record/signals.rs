@@ -133,8 +133,7 @@ fn signals_of(input: &RecordingInput<'_>) -> Vec<Signal> {
         }
     }
     if has_delayed_term {
-        let j = delays.component(input.state_names.len());
-        let state = input.state_names.get(j).map_or("x", String::as_str);
+        let state = delays.delayed_state(&input.state_names).unwrap_or("x");
         let name = format!("delayed term alpha {state}(t - Theta){unit}");
         signals.push(Signal::new("signals/input/delayed_term".into(), name, (200, 200, 200), |r| {
             r.delayed_term

@@ -88,9 +88,7 @@ impl Kernel {
     /// The flow of `x' = f(x, u)` over `duration_secs` in `substeps` RK4 steps of the lanes
     /// `x` (lane `k` in `x[k * n..(k + 1) * n]`), in place, for the input `u` the kernel was made
     /// for: the stages of [`crate::math::rk4_fixed_lanes`] (the same bits per lane as
-    /// [`crate::math::Rk4::integrate`] with [`Kernel::eval_memo`]) on a dimension known only at
-    /// run time.
-    /// Up to four components the stages are arrays of a size known at compile time (the loops
+    /// [`crate::math::Rk4::integrate`] with [`Kernel::eval_memo`]). Up to four components the stages are arrays of a size known at compile time (the loops
     /// unrolled, nothing bounds-checked); beyond, slices.
     pub(super) fn flow_lanes(
         &self,
@@ -120,11 +118,7 @@ impl Kernel {
     ) {
         scratch.prepare(self, 0);
         let mut state = [[0.0; LANES]; N];
-        for (lane, values) in x.chunks_exact(N).enumerate() {
-            for (s, v) in state.iter_mut().zip(values) {
-                s[lane] = *v;
-            }
-        }
+        gather(x, &mut state);
         let scratch = std::cell::RefCell::new(scratch);
         rk4_fixed_lanes::<N, LANES>(
             |x, dx| {
@@ -135,11 +129,7 @@ impl Kernel {
             duration_secs,
             substeps,
         );
-        for (lane, values) in x.chunks_exact_mut(N).enumerate() {
-            for (v, s) in values.iter_mut().zip(&state) {
-                *v = s[lane];
-            }
-        }
+        scatter(&state, x);
     }
 
     /// [`Kernel::flow_lanes`] on a dimension known only at run time.
@@ -161,11 +151,7 @@ impl Kernel {
         let (k1, rest) = rest.split_at_mut(n);
         let (k2, rest) = rest.split_at_mut(n);
         let (k3, k4) = rest.split_at_mut(n);
-        for (lane, values) in x.chunks_exact(n).enumerate() {
-            for (s, v) in state.iter_mut().zip(values) {
-                s[lane] = *v;
-            }
-        }
+        gather(x, state);
         #[allow(clippy::needless_range_loop)]
         let axpy = |tmp: &mut [Lanes], x: &[Lanes], a: f64, k: &[Lanes]| {
             for ((t, x), k) in tmp.iter_mut().zip(x).zip(k) {
@@ -192,12 +178,26 @@ impl Kernel {
                 }
             }
         }
-        for (lane, values) in x.chunks_exact_mut(n).enumerate() {
-            for (v, s) in values.iter_mut().zip(state.iter()) {
-                *v = s[lane];
-            }
-        }
+        scatter(state, x);
         scratch.stages = stages;
+    }
+}
+
+/// The states `x` (lane `k` in `x[k * n..(k + 1) * n]`) into one array of lanes per component.
+fn gather(x: &[f64], state: &mut [Lanes]) {
+    for (lane, values) in x.chunks_exact(state.len()).enumerate() {
+        for (s, v) in state.iter_mut().zip(values) {
+            s[lane] = *v;
+        }
+    }
+}
+
+/// [`gather`] undone: each lane's components back into `x`.
+fn scatter(state: &[Lanes], x: &mut [f64]) {
+    for (lane, values) in x.chunks_exact_mut(state.len()).enumerate() {
+        for (v, s) in values.iter_mut().zip(state) {
+            *v = s[lane];
+        }
     }
 }
 
