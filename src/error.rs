@@ -157,6 +157,11 @@ impl Error {
                 key: "abstraction.nominal_substeps".into(),
                 message,
             },
+            Error::InvalidParameter { what, message } if what == "integration" => Error::InvalidWorld {
+                file: file.to_path_buf(),
+                key: "abstraction.integration".into(),
+                message,
+            },
             Error::NonFinite { file: None, cell, x, u, t_secs } => {
                 Error::NonFinite { file: Some(file.to_path_buf()), cell, x, u, t_secs }
             }

@@ -278,12 +278,31 @@ fn scots_benchmarks_reproduce_scots_counts() {
     }
     assert!(dcdc["store_bytes_per_transition"].as_f64().expect("bytes") < 7.0, "{dcdc}");
     assert!(vehicle["store_bytes_per_transition"].as_f64().expect("bytes") < 3.55, "{vehicle}");
-    // The sound default margin (1e-6) adds transitions on the DC-DC grid (eta = 5e-4), and loses
-    // one winning cell; on the vehicle (eta = 0.2) it changes nothing.
-    let sound = row("scots-dcdc", "sound");
-    assert_eq!(sound["transitions"], 3_798_086);
-    assert_eq!(sound["winning_cells"], 593_088);
-    assert_eq!(row("scots-vehicle", "sound")["transitions"], 35_772_302);
+    // RK4 with the sound default margin (1e-6) adds transitions on the DC-DC grid (eta = 5e-4),
+    // and loses one winning cell; on the vehicle (eta = 0.2) it changes nothing.
+    let rk4 = row("scots-dcdc", "rk4");
+    assert_eq!(
+        (&rk4["integration"], &rk4["integration_margin"]),
+        (&serde_json::json!("rk4"), &serde_json::json!(1e-6))
+    );
+    assert_eq!(rk4["transitions"], 3_798_086);
+    assert_eq!(rk4["winning_cells"], 593_088);
+    assert_eq!(row("scots-vehicle", "rk4")["transitions"], 35_772_302);
+    // Validated integration with no margin: its proven bound is below what moves a box across a
+    // grid line, so both benchmarks have SCOTS's counts exactly, as proofs.
+    for (benchmark, variant) in [
+        ("scots-dcdc", "validated"),
+        ("scots-vehicle", "validated"),
+        ("scots-vehicle", "validated-invariant"),
+    ] {
+        let validated = row(benchmark, variant);
+        assert_eq!(validated["integration"], "validated", "{validated}");
+        assert_eq!(validated["integration_margin"], 0.0, "{validated}");
+        let scots = row(benchmark, "scots");
+        for key in ["transitions", "winning_cells", "winning_cells_outside_target"] {
+            assert_eq!(validated[key], scots[key], "{benchmark} {variant}: {key}");
+        }
+    }
 }
 
 /// `bench --repeat` takes 1 to 100 runs and names the option and the range otherwise.
@@ -344,11 +363,11 @@ fn benchmark_systems_get_clear_errors() {
     assert_eq!(json_of(&out)["simulation"]["plant"], "ode");
 }
 
-const GOLDEN_LOG_FINE_TRANSITIONS: u64 = 511_737;
+const GOLDEN_LOG_FINE_TRANSITIONS: u64 = 511_685;
 const GOLDEN_UNIFORM_FINE_TRANSITIONS: u64 = 172_887;
 /// 625 logarithmic grid cells, of which the 225 with a side longer than 0.12 are refined into
 /// 1105 zoom cells: 400 + 1105 = 1505 cells.
-const GOLDEN_LOG_ZOOM_TRANSITIONS: u64 = 175_685;
+const GOLDEN_LOG_ZOOM_TRANSITIONS: u64 = 175_683;
 
 #[test]
 fn checker_finds_no_violation_on_sound_worlds() {
@@ -375,12 +394,37 @@ fn checker_reports_an_integration_margin_that_is_too_small() {
     let text = variant(
         "paper-delay-free.toml",
         "tau_secs = 0.2",
-        "tau_secs = 0.2\nnominal_substeps = 1\nintegration_margin = 0.0",
+        "tau_secs = 0.2\nnominal_substeps = 1\nintegration = \"rk4\"\nintegration_margin = 0.0",
     );
     let path = write_world("coarse-rk4.toml", &text);
     let j = json_of(&symbench(&["check", arg(&path), "--json"]));
     assert_eq!(j["margin_covers_integration"], false, "{j}");
     assert!(j["max_nominal_error"].as_f64().unwrap_or(0.0) > 1e-6, "{j}");
+    assert!(j["validated_error"].is_null(), "{j}");
+}
+
+/// The same coarse RK4 (one step per period) with the default, validated integration: the
+/// proven bound is above the error the checker measures, no margin is needed, and the checker
+/// finds nothing. A world that does not say gets `"validated"` and margin 0; one with the paper's
+/// growth bound gets `"rk4"` and the default margin.
+#[test]
+fn validated_integration_is_the_default_and_covers_a_coarse_rk4() {
+    let text = variant("paper-delay-free.toml", "tau_secs = 0.2", "tau_secs = 0.2\nnominal_substeps = 1");
+    let path = write_world("coarse-validated.toml", &text);
+    let out = symbench(&["check", arg(&path), "--json"]);
+    let j = json_of(&out);
+    assert_eq!((out.status.code(), &j["violations"]), (Some(0), &serde_json::json!(0)), "{j}");
+    assert_eq!(j["abstraction"]["integration"], "validated", "{j}");
+    assert_eq!(j["integration_margin"], 0.0, "{j}");
+    let (measured, proven) =
+        (j["max_nominal_error"].as_f64().expect("f"), j["validated_error"].as_f64().expect("f"));
+    assert!(
+        measured > 1e-6 && measured <= proven && proven < 1e-2,
+        "measured {measured:e}, proven {proven:e}"
+    );
+    let literal = json_of(&symbench(&["check", arg(&world("paper-delay-free-literal.toml")), "--json"]));
+    let rk4 = (&literal["abstraction"]["integration"], &literal["integration_margin"]);
+    assert_eq!(rk4, (&serde_json::json!("rk4"), &serde_json::json!(1e-6)), "{literal}");
 }
 
 #[test]
@@ -788,7 +832,7 @@ fn assert_world_errors(cases: &[(&str, String, &str)]) {
 /// Golden size of the main job's time-delay model (3721 cells x 25 pending inputs). Regenerate
 /// with `cargo run --release -- abstract worlds/arm-log-fine-time-delay.toml --json`.
 const GOLDEN_TIME_DELAY_STATES: u64 = 93_025;
-const GOLDEN_TIME_DELAY_TRANSITIONS: u64 = 25_037_575;
+const GOLDEN_TIME_DELAY_TRANSITIONS: u64 = 25_036_425;
 
 /// The paper's grid with THEORY.md 9's delays (Theta = 2 tau, r = tau): golden counts of the
 /// sound per-state model, no violation in `check`, no controller for S, and the export is the

@@ -75,7 +75,7 @@ fn the_derived_growth_bound_is_the_hand_written_one_within_rounding() {
 
 #[test]
 fn the_checker_finds_nothing_with_rk4_and_with_validated_integration() {
-    for (name, extra) in [("paper-rk4.toml", ""), ("paper-validated.toml", "integration = \"validated\"")] {
+    for (name, extra) in [("paper-rk4.toml", "integration = \"rk4\""), ("paper-validated.toml", "")] {
         let w = expression_paper_world(name, extra);
         let out = symbench(&["check", arg(&w), "--samples", "0", "--json"]);
         assert_eq!(out.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&out.stderr));
@@ -83,12 +83,14 @@ fn the_checker_finds_nothing_with_rk4_and_with_validated_integration() {
         assert_eq!(j["violations"], 0, "{name}");
         assert!(j["pairs_checked"].as_u64().expect("pairs") >= 371, "{name}: every admissible pair");
     }
-    let validated =
-        abstract_json(&expression_paper_world("paper-validated-count.toml", "integration = \"validated\""));
+    // Validated is the default; its proven bound is far below RK4's default margin of 1e-6, so
+    // the counts stay within a percent.
+    let validated = abstract_json(&expression_paper_world("paper-validated-count.toml", ""));
     assert_eq!(validated["integration"], "validated");
-    let rk4 = abstract_json(&expression_paper_world("paper-rk4-count.toml", ""));
+    let rk4 = abstract_json(&expression_paper_world("paper-rk4-count.toml", "integration = \"rk4\""));
+    assert_eq!(rk4["integration"], "rk4");
     let (v, r) = (validated["transitions"].as_u64().expect("n"), rk4["transitions"].as_u64().expect("n"));
-    assert!(v >= r && v <= r + r / 100, "validated {v} against rk4 {r}");
+    assert!(v.abs_diff(r) <= r / 100, "validated {v} against rk4 {r}");
 }
 
 /// The main job's world (`arm-log-fine-time-delay`: r = Theta = tau, alpha = 0.2) with the arm

@@ -101,7 +101,7 @@ golden_worlds! {
     paper_time_delay_literal: "paper-time-delay-literal" => [ODE, RAPIER, CHECK];
     arm_log_fine: "arm-log-fine" => [ODE, RAPIER, CHECK_GRID];
     arm_log_fine_rapier: "arm-log-fine-rapier" => [ODE, RAPIER, CHECK_GRID];
-    arm_log_fine_validated: "arm-log-fine-validated" => [ODE, RAPIER, CHECK_GRID];
+    arm_log_fine_rk4: "arm-log-fine-rk4" => [ODE, RAPIER, CHECK_GRID];
     arm_log_fine_delayed: "arm-log-fine-delayed" => [ODE, RAPIER, CHECK_GRID];
     arm_uniform_fine: "arm-uniform-fine" => [ODE, RAPIER, CHECK_GRID];
     arm_log_zoom: "arm-log-zoom" => [ODE, RAPIER, CHECK_GRID];

@@ -298,6 +298,7 @@ fn recording_input<'a>(
         delays: &world.delays,
         controller: &s.controller,
         sound_abstraction: world.is_sound(),
+        soundness: symbench::job::synthesize::soundness_label(world),
         trace: &report.trace,
         arm_length_m: Some(1.0),
         state_names: vec!["x1".into(), "x2".into()],

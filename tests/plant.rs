@@ -335,7 +335,7 @@ fn plant_check_warns_unless_the_disturbance_covers_the_mismatch() {
 }
 
 /// The shipped world whose w covers the Rapier arm's mismatch: plant-check is satisfied and the
-/// specification is met on the Rapier plant. Golden: 523,291 transitions (regenerate with
+/// specification is met on the Rapier plant. Golden: 523,257 transitions (regenerate with
 /// `cargo run --release -- run worlds/arm-log-fine-rapier.toml --json`).
 #[test]
 fn covering_world_passes_plant_check_and_meets_the_specification() {
@@ -346,7 +346,7 @@ fn covering_world_passes_plant_check_and_meets_the_specification() {
     let out = symbench(&["run", arg(&path), "--json"]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let j = json_of(&out);
-    assert_eq!(j["abstraction"]["transitions"], 523_291);
+    assert_eq!(j["abstraction"]["transitions"], 523_257);
     assert_eq!(j["simulation"]["plant"], "rapier");
     assert_eq!(j["simulation"]["outcome"], "met");
 }

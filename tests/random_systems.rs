@@ -24,7 +24,7 @@ use symbench::abstraction::{
     Overflow,
 };
 use symbench::check::{CheckParams, check};
-use symbench::math::interval::Interval;
+use symbench::model::validated::{Rounded, Scalar, Series};
 use symbench::model::{Arm, Dynamics};
 use symbench::space::grid::{GridCell, Partition, ZoomRefinement};
 use symbench::space::quantize::{CellSet, Logarithmic, Quantizer};
@@ -47,9 +47,17 @@ impl Dynamics for Linear {
         1
     }
     fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        for (i, row) in self.a.iter().enumerate() {
-            dx[i] = row[0] * x[0] + row[1] * x[1] + self.b[i] * u[0];
-        }
+        self.field(x, u, dx);
+    }
+    /// For validated integration: the same operations as Taylor series and as a running error
+    /// analysis.
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        self.field(x, u, dx);
+        true
+    }
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        self.field(x, u, dx);
+        true
     }
     /// The Jacobian is `A` everywhere: the Metzler bound is `A` with its off-diagonal entries
     /// made non-negative, and it is tight.
@@ -57,25 +65,17 @@ impl Dynamics for Linear {
         let a = &self.a;
         DMatrix::from_row_slice(2, 2, &[a[0][0], a[0][1].abs(), a[1][0].abs(), a[1][1]])
     }
-    /// `A X + B u` in intervals, for validated integration.
-    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        Some(self.affine(x, self.b[0] * u[0], self.b[1] * u[0]))
-    }
-    /// `x'' = A x' = A (A x + B u)`.
-    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        Some(self.affine(&self.vector_field_enclosure(x, u)?, 0.0, 0.0))
-    }
     fn parameters(&self) -> Vec<(String, f64)> {
         Vec::new()
     }
 }
 
 impl Linear {
-    /// `A x + (c0, c1)` over the box `x`.
-    fn affine(&self, x: &[Interval], c0: f64, c1: f64) -> Vec<Interval> {
-        let row =
-            |i: usize, c: f64| x[0].scale(self.a[i][0]) + x[1].scale(self.a[i][1]) + Interval::around(c, 0.0);
-        vec![row(0, c0), row(1, c1)]
+    /// `A x + B u` in any arithmetic.
+    fn field<S: Scalar>(&self, x: &[S], u: &[f64], dx: &mut [S]) {
+        for (i, row) in self.a.iter().enumerate() {
+            dx[i] = S::num(row[0]) * x[0] + S::num(row[1]) * x[1] + S::num(self.b[i]) * S::num(u[0]);
+        }
     }
 }
 

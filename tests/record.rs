@@ -377,6 +377,7 @@ fn partitions_above_the_limit_are_summarised_not_drawn() {
         transitions: abstraction.n_transitions(),
         controller: &controller,
         sound_abstraction: true,
+        soundness: "sound configuration (validated integration: the RK4 error is proven, so every reach box is a proof; docs/soundness.md says what it rests on)",
         trace: &trace,
         arm_length_m: Some(1.0),
         state_names: vec!["x1".into(), "x2".into()],

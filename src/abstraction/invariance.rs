@@ -8,7 +8,9 @@
 //! invariant axis), and the growth bound is monotone in it, so each cell's box `s + displacement
 //! ± radius` contains the one its own integration would give up to floating-point rounding of the
 //! sum `s + displacement` (a few ulps of `s`, far below the integration margin). The counts may
-//! therefore differ from a per-cell build in rare boundary cases; `bench` reports both.
+//! therefore differ from a per-cell build in rare boundary cases; `bench` reports both. With
+//! validated integration the radius also holds the proven RK4 error (which holds for every
+//! start in the domain, the representative's too) and those roundings, bounded by magnitude.
 
 use rayon::prelude::*;
 
@@ -129,11 +131,26 @@ impl ClassMotions {
             r0[i] = widest[i];
         }
         let mut out = Vec::with_capacity(2 * self.dim * self.n_inputs);
+        let domain = over.partition().domain();
         for input in over.inputs().input_ids() {
             let nominal = over.nominal_post(&start, input, rk4)?;
-            out.extend(nominal.iter().zip(&start).map(|(x, s)| x - s));
+            let displacement: Vec<f64> = nominal.iter().zip(&start).map(|(x, s)| x - s).collect();
+            let grown = over.grown_radius(&cell, input, &r0);
+            if over.is_validated() {
+                // The proven error, and the roundings of `x - s`, of a cell's `s + displacement`
+                // and of its box's ends, which the magnitudes bound.
+                let radius = (0..self.dim).map(|i| {
+                    let span = domain.lo[i].abs().max(domain.hi[i].abs());
+                    let magnitude = span + displacement[i].abs() + nominal[i].abs() + grown[i];
+                    over.validated_radius(input, grown[i], i, magnitude)
+                });
+                out.extend_from_slice(&displacement);
+                out.extend(radius);
+                continue;
+            }
+            out.extend(displacement);
             let margin = over.params().integration_margin;
-            out.extend(over.grown_radius(&cell, input, &r0).iter().map(|r| r + margin));
+            out.extend(grown.iter().map(|r| r + margin));
         }
         Ok(out)
     }

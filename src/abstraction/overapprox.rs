@@ -7,8 +7,9 @@ use nalgebra::DMatrix;
 use crate::abstraction::inputs::{InputId, InputSet};
 use crate::abstraction::params::{AbstractionParams, GrowthBound, Integration, NominalStart, Overflow};
 use crate::error::{Error, Result, number};
+use crate::math::interval::Interval;
 use crate::math::{BoxN, LinearGrowth, Rk4};
-use crate::model::enclosure::{EnclosureFailure, enclose_flow};
+use crate::model::validated::{BoundFailure, Field, rk4_error_bound};
 use crate::model::{Dynamics, LANES, metzler_bound_violation};
 use crate::space::grid::{Cell, CellId, CellRange, Partition};
 use crate::space::quantize::AxisLookup;
@@ -34,8 +35,10 @@ pub struct Overapproximation<'a> {
     params: &'a AbstractionParams,
     /// Per input, for [`GrowthBound::Metzler`].
     metzler: Vec<LinearGrowth>,
-    /// Per input, `e^{L(u) h}` over one step of the validated enclosure (empty with RK4).
-    validated_steps: Vec<DMatrix<f64>>,
+    /// Per input and component (`input · n + i`), the validated bound of the nominal RK4's error
+    /// over one period from any start in the domain ([`rk4_error_bound`]) plus the margin;
+    /// empty with RK4.
+    validated: Vec<f64>,
     domain: BoxN,
     /// Each axis as the build's box look-up reads it, made once ([`GridLookup`]).
     axis_lookups: Vec<AxisLookup<'a>>,
@@ -148,32 +151,74 @@ fn metzler_maps(
         .collect()
 }
 
-/// Per input, `e^{L(u) h}` with `h = tau / nominal_substeps`, for the validated enclosure
-/// (which needs the Metzler bound); empty with RK4.
-fn validated_steps(
+/// Per input, the validated bound of the nominal RK4's error over one period from every start
+/// in the domain (which needs the Metzler growth bound); empty with RK4.
+fn validated_bounds(
     dynamics: &dyn Dynamics,
     inputs: &InputSet,
     params: &AbstractionParams,
-) -> Result<Vec<DMatrix<f64>>> {
+    domain: &BoxN,
+) -> Result<Vec<Vec<f64>>> {
+    use rayon::prelude::*;
     if params.integration == Integration::Rk4 {
         return Ok(Vec::new());
     }
     if !matches!(params.growth_bound, GrowthBound::Metzler) {
         return Err(Error::invalid("integration", "validated integration needs the Metzler growth bound"));
     }
-    if !params.invariant_coordinates.is_empty() {
-        // The classes of invariant coordinates share one RK4 displacement.
-        return Err(Error::invalid(
+    let start: Vec<Interval> =
+        domain.lo.iter().zip(&domain.hi).map(|(lo, hi)| Interval::new(*lo, *hi)).collect();
+    let ids: Vec<InputId> = inputs.input_ids().collect();
+    ids.par_iter()
+        .map(|id| {
+            let u = inputs.input(*id);
+            let field = Field { dynamics, u, extra: None };
+            let growth = dynamics.growth_matrix(u);
+            rk4_error_bound(&field, &growth, &start, params.tau_secs, params.nominal_substeps)
+                .map(|b| b.end)
+                .map_err(|f| bound_error(dynamics, u, "the domain", &f))
+        })
+        .collect()
+}
+
+/// The error for a validated bound that could not be found, naming the key to change.
+pub(crate) fn bound_error(dynamics: &dyn Dynamics, u: &[f64], region: &str, failure: &BoundFailure) -> Error {
+    let what = format!("validated integration of `{}` under u = {u:?} from {region}", dynamics.name());
+    let rk4 =
+        "or use abstraction.integration = \"rk4\" (RK4 plus integration_margin, which `check` estimates)";
+    match failure {
+        BoundFailure::Unsupported => Error::invalid(
             "integration",
-            "validated integration encloses every cell's own solution: no invariant coordinates",
-        ));
+            format!("{what}: the system gives no Taylor and rounding arithmetic of its vector field; {rk4}"),
+        ),
+        BoundFailure::Undefined(t) => Error::invalid(
+            "integration",
+            format!(
+                "{what}: f is undefined, not smooth (abs, min or max at a kink, a division by an interval holding 0, sqrt or log at or below 0, tan at a pole) or not finite on the box the solutions may reach at t = {} s into the period; shrink the state set, {rk4}",
+                number(*t)
+            ),
+        ),
+        BoundFailure::NoApriori(t) => Error::invalid(
+            "nominal_substeps",
+            format!(
+                "{what}: no a priori enclosure of the solutions over the substep at t = {} s into the period: raise abstraction.nominal_substeps, {rk4}",
+                number(*t)
+            ),
+        ),
+        BoundFailure::GrowthMatrix(t) => Error::invalid(
+            "integration",
+            format!(
+                "{what}: the growth matrix L(u) does not dominate the Jacobian on the box the solutions may reach at t = {} s into the period; {rk4}",
+                number(*t)
+            ),
+        ),
+        BoundFailure::NotSettled => Error::invalid(
+            "integration",
+            format!(
+                "{what}: the error bound grows faster than the boxes it assumes; raise abstraction.nominal_substeps, {rk4}"
+            ),
+        ),
     }
-    let h = params.tau_secs / params.nominal_substeps as f64;
-    let zero = vec![0.0; dynamics.state_dim()];
-    Ok(inputs
-        .input_ids()
-        .map(|id| LinearGrowth::new(&dynamics.growth_matrix(inputs.input(id)), &zero, h).transition)
-        .collect())
 }
 
 /// How many random states of the domain (besides its centre) the Jacobian is sampled at, per
@@ -232,7 +277,10 @@ impl<'a> Overapproximation<'a> {
             GrowthBound::Metzler => metzler_maps(dynamics, inputs, params, &partition.domain())?,
             _ => Vec::new(),
         };
-        let validated_steps = validated_steps(dynamics, inputs, params)?;
+        let validated = validated_bounds(dynamics, inputs, params, &partition.domain())?
+            .into_iter()
+            .flat_map(|e| e.into_iter().map(|v| v + params.integration_margin))
+            .collect();
         let axis_lookups: Vec<AxisLookup<'a>> = partition.axes().iter().map(|axis| axis.lookup()).collect();
         Ok(Overapproximation {
             partition,
@@ -240,7 +288,7 @@ impl<'a> Overapproximation<'a> {
             inputs,
             params,
             metzler,
-            validated_steps,
+            validated,
             domain: partition.domain(),
             settles_cells: axis_lookups.iter().all(AxisLookup::settles_cells),
             axis_lookups,
@@ -278,8 +326,42 @@ impl<'a> Overapproximation<'a> {
     /// The deviation vector at time 0: `max(s_i - lo_i, hi_i - s_i)` around the start point `s`.
     /// For log cells started at `q` it equals `theta1 |q_i|` off the dead zone and the dead-zone
     /// half-width on it (THEORY.md 7.5).
+    /// With validated integration it is rounded up, so that the cell lies in `start ± r0`.
     pub fn initial_radius(&self, cell: &Cell, start: &[f64]) -> Vec<f64> {
-        (0..start.len()).map(|i| (start[i] - cell.lo[i]).max(cell.hi[i] - start[i]).max(0.0)).collect()
+        let validated = self.is_validated();
+        (0..start.len())
+            .map(|i| {
+                let r = (start[i] - cell.lo[i]).max(cell.hi[i] - start[i]).max(0.0);
+                if validated { r.next_up() } else { r }
+            })
+            .collect()
+    }
+
+    /// Whether the nominal solutions' errors are bounded by proof (`integration = "validated"`).
+    pub fn is_validated(&self) -> bool {
+        self.params.integration == Integration::Validated
+    }
+
+    /// The validated bound of the nominal RK4's error over one period under `input`, from any
+    /// start in the domain; `None` with RK4.
+    pub fn validated_error(&self, input: InputId) -> Option<Vec<f64>> {
+        let n = self.partition.dim();
+        let margin = self.params.integration_margin;
+        let at = input.index() * n;
+        self.validated.get(at..at + n).map(|e| e.iter().map(|v| v - margin).collect())
+    }
+
+    /// The radius `r` of a validated reach box `[x - r, x + r]` around a nominal `x` with
+    /// `|x| <= magnitude`: the grown radius enlarged by `1 + 1e-9` (the matrix exponential's
+    /// rounding), the validated error and the margin, plus `8 eps magnitude`, all enlarged by
+    /// `1 + 8 eps` (and the smallest normal number). That covers the roundings of this sum and of
+    /// the box's ends computed in `f64` (each within `u (|x| + r)`), without a branch.
+    #[inline]
+    pub fn validated_radius(&self, input: InputId, grown: f64, component: usize, magnitude: f64) -> f64 {
+        let n = self.partition.dim();
+        let extra = self.validated.get(input.index() * n + component).copied().unwrap_or(f64::INFINITY);
+        (grown * (1.0 + 1e-9) + extra + 8.0 * f64::EPSILON * magnitude) * (1.0 + 8.0 * f64::EPSILON)
+            + f64::MIN_POSITIVE
     }
 
     /// The grown radius at time tau (without the integration margin).
@@ -364,8 +446,8 @@ impl<'a> Overapproximation<'a> {
     pub fn reach_box(&self, cell: &Cell, input: InputId, rk4: &mut Rk4) -> Result<BoxN> {
         let start = self.nominal_start(cell);
         let r0 = self.initial_radius(cell, &start);
-        if self.params.integration == Integration::Validated {
-            return self.validated_reach_box(cell, &start, &r0, input);
+        if self.is_validated() {
+            return self.validated_reach_box(cell, &start, &r0, input, rk4);
         }
         let nominal = self.nominal_post_of(Some(cell.id), &start, input, rk4)?;
         let radius: Vec<f64> = self
@@ -376,47 +458,29 @@ impl<'a> Overapproximation<'a> {
         Ok(BoxN::around(&nominal, &radius))
     }
 
-    /// The validated reach box: the enclosure `c ± e` of the nominal solution from `start`
-    /// ([`enclose_flow`]), widened by the grown radius (enlarged by `1 + 1e-9` for the rounding
-    /// of the matrix exponential) and the margin, every end rounded outward.
-    fn validated_reach_box(&self, cell: &Cell, start: &[f64], r0: &[f64], input: InputId) -> Result<BoxN> {
-        let u = self.inputs.input(input);
-        let (tau, steps) = (self.params.tau_secs, self.params.nominal_substeps);
-        let step_growth = &self.validated_steps[input.index()];
-        let (centre, enclosure) = enclose_flow(self.dynamics, start, u, tau, steps, step_growth).map_err(|f| {
-            let what = format!("cell {} under u = {u:?}", cell.id.0);
-            match f {
-                EnclosureFailure::Unsupported => Error::invalid("integration", format!("{what}: the system has no interval extension")),
-                EnclosureFailure::NoAprioriEnclosure(t) => Error::invalid(
-                    "nominal_substeps",
-                    format!("validated integration found no a priori enclosure for {what} at t = {} s into the period: raise it", number(t)),
-                ),
-                EnclosureFailure::NonFinite(t_secs) => Error::NonFinite {
-                    file: None,
-                    cell: Some(u64::from(cell.id.0)),
-                    x: start.to_vec(),
-                    u: u.to_vec(),
-                    t_secs,
-                },
-            }
-        })?;
-        // The deviation at time 0 rounded up, so that the cell lies in start ± r0 exactly.
-        let r0: Vec<f64> = r0.iter().map(|r| r.next_up()).collect();
-        let grown = self.grown_radius(cell, input, &r0);
-        let (mut lo, mut hi) = (centre.clone(), centre);
+    /// The validated reach box: the nominal RK4 successor `x` ± [`Overapproximation::validated_radius`].
+    fn validated_reach_box(
+        &self,
+        cell: &Cell,
+        start: &[f64],
+        r0: &[f64],
+        input: InputId,
+        rk4: &mut Rk4,
+    ) -> Result<BoxN> {
+        let x = self.nominal_post_of(Some(cell.id), start, input, rk4)?;
+        let grown = self.grown_radius(cell, input, r0);
+        let (mut lo, mut hi) = (x.clone(), x);
         for i in 0..lo.len() {
-            let r = (grown[i] * (1.0 + 1e-9) + enclosure[i] + self.params.integration_margin).next_up();
-            (lo[i], hi[i]) = ((lo[i] - r).next_down(), (hi[i] + r).next_up());
+            let r = self.validated_radius(input, grown[i], i, lo[i].abs());
+            (lo[i], hi[i]) = (lo[i] - r, hi[i] + r);
         }
         Ok(BoxN::new(lo, hi))
     }
 
     /// Whether [`Overapproximation::reach_bounds`] takes its allocation-free path: the Metzler
-    /// bound, RK4, at most [`FAST_DIM`] dimensions.
+    /// bound, at most [`FAST_DIM`] dimensions.
     fn fast_path(&self) -> bool {
-        self.partition.dim() <= FAST_DIM
-            && matches!(self.params.growth_bound, GrowthBound::Metzler)
-            && self.params.integration == Integration::Rk4
+        self.partition.dim() <= FAST_DIM && matches!(self.params.growth_bound, GrowthBound::Metzler)
     }
 
     /// The nominal start point of the cell and the deviation `r0` around it, into `start` and `r0`
@@ -428,6 +492,9 @@ impl<'a> Overapproximation<'a> {
                 NominalStart::Centre => 0.5 * (cell.lo[i] + cell.hi[i]),
             };
             r0[i] = (start[i] - cell.lo[i]).max(cell.hi[i] - start[i]).max(0.0);
+            if self.is_validated() {
+                r0[i] = r0[i].next_up();
+            }
         }
     }
 
@@ -448,6 +515,13 @@ impl<'a> Overapproximation<'a> {
         let mut radius = [0.0f64; FAST_DIM];
         let radius = &mut radius[..x.len()];
         self.metzler[input.index()].apply_into(r0, radius);
+        if self.is_validated() {
+            for i in 0..x.len() {
+                let r = self.validated_radius(input, radius[i], i, x[i].abs());
+                (lo[i], hi[i]) = (x[i] - r, x[i] + r);
+            }
+            return Ok(());
+        }
         for i in 0..x.len() {
             let r = radius[i] + self.params.integration_margin;
             (lo[i], hi[i]) = (x[i] - r, x[i] + r);

@@ -71,18 +71,19 @@ impl Overflow {
     }
 }
 
-/// How the nominal solution of a cell's start point is computed (issue 13 item 8).
+/// How the nominal solution's error is covered (issue 13 item 8, issue 29).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Integration {
     /// RK4 with `nominal_substeps` steps, and `integration_margin` added to every radius for its
     /// error. Sound if the margin covers that error, which `check` estimates by a finer RK4 and
-    /// does not prove. The default (SCOTS does the same).
-    #[default]
+    /// does not prove (SCOTS does the same).
     Rk4,
-    /// An enclosure in interval arithmetic with outward rounding, `nominal_substeps` Taylor
-    /// steps with a priori enclosures ([`crate::model::enclosure`]): the reach box is a proof,
-    /// not an estimate. Needs the Metzler growth bound and a system with interval extensions.
+    /// The same RK4, and a proven bound of its error ([`crate::model::validated`]) added to
+    /// every radius: the reach box is a proof, not an estimate. Needs the Metzler growth bound
+    /// and a system with the Taylor and rounding arithmetic of its vector field. The default,
+    /// as in world files.
+    #[default]
     Validated,
 }
 

@@ -80,9 +80,12 @@ pub struct CheckReport {
     pub max_nominal_error: f64,
     /// The abstraction's `integration_margin`.
     pub integration_margin: f64,
-    /// Whether the abstraction encloses its nominal solutions (`integration = "validated"`):
-    /// then its reach boxes do not rest on the RK4 estimate above.
+    /// Whether the abstraction bounds its nominal solutions' error by proof (`integration =
+    /// "validated"`): then its reach boxes do not rest on the RK4 estimate above.
     pub validated: bool,
+    /// With validated integration, the largest proven bound of the nominal error over the inputs
+    /// and components (the estimate above must lie below it, up to the checker's own error).
+    pub validated_error: Option<f64>,
     /// Wall-clock seconds.
     pub check_secs: f64,
     /// Cells whose pairs were checked (all of them unless interrupted).
@@ -204,7 +207,14 @@ pub fn check(
         substeps: params.substeps,
         max_nominal_error: 0.0,
         integration_margin: over.params().integration_margin,
-        validated: over.params().integration == crate::abstraction::Integration::Validated,
+        validated: over.is_validated(),
+        validated_error: over.is_validated().then(|| {
+            over.inputs()
+                .input_ids()
+                .filter_map(|u| over.validated_error(u))
+                .flat_map(|e| e.into_iter())
+                .fold(0.0, f64::max)
+        }),
         check_secs: 0.0,
         cells_checked: per_cell.iter().flatten().count(),
         cells: partition.n_cells(),

@@ -43,7 +43,7 @@ pub fn run(as_json: bool, repeat: usize) -> Outcome {
         print_row(r);
     }
     println!(
-        "variant: scots = the world's integration_margin, SCOTS's 2 z (it does not cover RK4's own error); scots-invariant = the same, integrated once per class of cells that differ only in the system's invariant coordinates; sound = {SOUND_MARGIN:e}, the default margin. The vehicle's variants skip the obstacle cells, as SCOTS's example does."
+        "variant: scots = RK4 with the world's integration_margin, SCOTS's 2 z (it does not cover RK4's own error); scots-invariant = the same, integrated once per class of cells that differ only in the system's invariant coordinates; rk4 = RK4 with {SOUND_MARGIN:e}, the default margin (an estimate, which check tests); validated = RK4 with its proven error bound and no margin (the default of world files), validated-invariant with the invariant coordinates. The vehicle's variants skip the obstacle cells, as SCOTS's example does."
     );
     println!(
         "winning: outside the target, as SCOTS's get_size() counts (a reach game's target cells are winning too); 1 thread s: build + synthesis on one thread; floor s: the nominal integrations and growth bounds alone; pre s: the part of build s that builds the pre relation (the rest integrates and stores the posts); overhead: build / floor; speed-up: build on one thread / build on all, and the same for the floor (what the cores gave at the time: a busy core gives less than one); B/tr: store bytes per transition"
@@ -57,12 +57,7 @@ pub fn run(as_json: bool, repeat: usize) -> Outcome {
         );
     }
     if interrupted {
-        println!(
-            "interrupted by {}: {} of {} rows done",
-            crate::cli::signals::name(),
-            rows.len(),
-            2 * symbench::job::bench::BENCHMARKS.len()
-        );
+        println!("interrupted by {}: {} rows done", crate::cli::signals::name(), rows.len());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -98,8 +98,11 @@ fn print_report(report: &CheckReport) {
         "checked      {} admissible pairs, {} simulations in {:.3} s",
         report.pairs_checked, report.points_checked, report.check_secs
     );
-    if report.validated {
-        println!("integration  validated enclosures of the nominal solutions (no RK4 estimate needed)");
+    if let Some(bound) = report.validated_error.filter(|_| report.validated) {
+        println!(
+            "integration  validated: nominal RK4 error proven at most {bound:.2e} (the checker's estimate: {:.2e})",
+            report.max_nominal_error
+        );
     } else {
         println!(
             "integration  nominal RK4 error at most {:.2e} against the checker's, margin {:.2e}{}",

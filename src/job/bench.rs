@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::abstraction::Integration;
 use crate::abstraction::invariance::ClassMotions;
 use crate::error::{Error, Result};
 use crate::job::synthesize::{skipped_cells, synthesize, world_spec};
@@ -178,9 +179,12 @@ impl Speedup {
 pub struct BenchRow {
     /// The world's name.
     pub benchmark: String,
-    /// `scots` (SCOTS's margin), `scots-invariant` (and one integration per class of cells that
-    /// differ only in the invariant coordinates) or `sound` (the default margin).
+    /// `scots` (RK4 with SCOTS's margin), `scots-invariant` (and one integration per class of
+    /// cells that differ only in the invariant coordinates), `rk4` (RK4 with the default
+    /// margin), `validated` (a proven RK4 error bound, no margin) or `validated-invariant`.
     pub variant: &'static str,
+    /// `"rk4"` or `"validated"`.
+    pub integration: &'static str,
     /// The integration margin used.
     pub integration_margin: f64,
     /// The invariant coordinates used (empty: every cell integrated).
@@ -235,22 +239,35 @@ pub struct BenchRow {
     pub reference_speedup: f64,
 }
 
-/// The variants of a benchmark: SCOTS's margin, the same with the system's invariant
-/// coordinates when it declares any, and the sound margin. Each skips the avoided cells where
-/// SCOTS's example does (the vehicle's obstacles).
-fn variants(shipped: &World, skip_avoided_cells: bool) -> Vec<(&'static str, World)> {
+/// The variants of a benchmark: SCOTS's conventions (RK4 with SCOTS's margin), the same with
+/// the system's invariant coordinates when it declares any, RK4 with the sound default margin
+/// (an estimate), and validated integration with no margin (a proof), with the invariant
+/// coordinates too. Each skips the avoided cells where SCOTS's example does (the vehicle's
+/// obstacles).
+pub fn variants(shipped: &World, skip_avoided_cells: bool) -> Vec<(&'static str, World)> {
     let mut scots = shipped.clone();
     scots.abstraction.skip_avoided_cells = skip_avoided_cells;
-    let mut out = vec![("scots", scots.clone())];
+    scots.abstraction.integration = Integration::Rk4;
     let invariant = shipped.system.dynamics().invariant_coordinates();
+    let with_invariant = |w: &World| {
+        let mut w = w.clone();
+        w.abstraction.invariant_coordinates = invariant.clone();
+        w
+    };
+    let mut rk4 = scots.clone();
+    rk4.abstraction.integration_margin = SOUND_MARGIN;
+    let mut validated = scots.clone();
+    validated.abstraction.integration = Integration::Validated;
+    validated.abstraction.integration_margin = 0.0;
+    let mut out = vec![("scots", scots.clone())];
     if !invariant.is_empty() {
-        let mut w = scots.clone();
-        w.abstraction.invariant_coordinates = invariant;
-        out.push(("scots-invariant", w));
+        out.push(("scots-invariant", with_invariant(&scots)));
     }
-    let mut sound = scots;
-    sound.abstraction.integration_margin = SOUND_MARGIN;
-    out.push(("sound", sound));
+    out.push(("rk4", rk4));
+    out.push(("validated", validated.clone()));
+    if !invariant.is_empty() {
+        out.push(("validated-invariant", with_invariant(&validated)));
+    }
     out
 }
 
@@ -320,6 +337,7 @@ fn row(world: &World, variant: &'static str, scots: &ScotsFigures, repeat: usize
     Ok(BenchRow {
         benchmark: world.name.clone(),
         variant,
+        integration: world.abstraction.integration.name(),
         integration_margin: world.abstraction.integration_margin,
         invariant_coordinates: world.abstraction.invariant_coordinates.clone(),
         cells: a.cells,

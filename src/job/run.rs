@@ -160,6 +160,7 @@ pub fn run_with<'w>(world: &'w World, options: &RunOptions<'_>) -> Result<RunRep
                 transitions: synthesized.built.stats().transitions,
                 controller: &synthesized.controller,
                 sound_abstraction: world.is_sound(),
+                soundness: crate::job::synthesize::soundness_label(world),
                 time_delay: synthesized.built.time_delay(),
                 delays: &world.delays,
                 trace: &trace,

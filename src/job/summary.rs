@@ -110,6 +110,7 @@ pub fn check(report: &CheckReport) -> Value {
         "max_nominal_error": report.max_nominal_error,
         "integration_margin": report.integration_margin,
         "margin_covers_integration": report.margin_covers_integration(),
+        "validated_error": report.validated_error,
         "check_secs": report.check_secs,
         "counterexamples": report.counterexamples,
         "cells_checked": report.cells_checked,

@@ -262,7 +262,7 @@ pub fn with_controller<'w>(world: &'w World, file: &std::path::Path) -> Result<S
 pub fn soundness_label(world: &World) -> &'static str {
     match (world.is_sound(), world.abstraction.integration) {
         (true, Integration::Validated) => {
-            "sound configuration (validated integration: every reach box is a proof)"
+            "sound configuration (validated integration: the RK4 error is proven, so every reach box is a proof; docs/soundness.md says what it rests on)"
         }
         (true, Integration::Rk4) => {
             "sound configuration (given that integration_margin covers the RK4 error, which `check` estimates)"

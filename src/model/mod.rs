@@ -4,15 +4,14 @@
 //! of the library implements [`Dynamics`] for their own system. Knows nothing about cells.
 
 pub mod delays;
-pub mod enclosure;
 pub mod expression;
-
-use std::ops::{Add, Mul, Sub};
+pub mod validated;
 
 use nalgebra::DMatrix;
 
 use crate::math::interval::Interval;
 use crate::math::{BoxN, Rk4, SplitMix64, rk4_fixed, rk4_fixed_lanes};
+use validated::{Rounded, Scalar, Series};
 
 /// The states [`Dynamics::flow_lanes`] integrates at once.
 pub const LANES: usize = 4;
@@ -71,19 +70,30 @@ pub trait Dynamics: Send + Sync {
         None
     }
 
-    /// An interval extension of `f` with outward rounding: a box holding `f(y, u)` for every `y`
-    /// in the box `x`, or `None` if the system provides none. With
-    /// [`Dynamics::second_derivative_enclosure`] it lets `abstraction.integration = "validated"`
-    /// enclose the nominal solution ([`enclosure`]).
-    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let _ = (x, u);
-        None
+    /// `f(x, u)` as Taylor series with interval coefficients ([`Series`]), the same operations as
+    /// [`Dynamics::rhs`]; `false` if the system provides none. With
+    /// [`Dynamics::field_rounded`] it lets `abstraction.integration = "validated"` bound the
+    /// build's RK4 error ([`validated`]).
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        let _ = (x, u, dx);
+        false
     }
 
-    /// An interval extension of `x'' = J_f(x) f(x, u)` over the box `x`, or `None`.
-    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let _ = (x, u);
-        None
+    /// `f(x, u)` as a running error analysis of [`Dynamics::rhs`]'s `f64` operations
+    /// ([`Rounded`]), which must be the same operations in the same order; `false` if the
+    /// system provides none.
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        let _ = (x, u, dx);
+        false
+    }
+
+    /// Whether [`Dynamics::growth_matrix`] dominates the Jacobian (as its doc requires) on the
+    /// box `region`, which the validated bound's a priori enclosures reach. True by default:
+    /// the built-in systems' matrices hold on the whole state space; a system whose matrix is
+    /// derived over a region checks it.
+    fn growth_matrix_holds(&self, region: &[Interval], u: &[f64]) -> bool {
+        let _ = (region, u);
+        true
     }
 
     /// The system's parameters, by name, for exports and reports.
@@ -144,12 +154,16 @@ impl<D: Dynamics + ?Sized> Dynamics for &D {
         (**self).derivative_bound(region, u)
     }
 
-    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        (**self).vector_field_enclosure(x, u)
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        (**self).field_series(x, u, dx)
     }
 
-    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        (**self).second_derivative_enclosure(x, u)
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        (**self).field_rounded(x, u, dx)
+    }
+
+    fn growth_matrix_holds(&self, region: &[Interval], u: &[f64]) -> bool {
+        (**self).growth_matrix_holds(region, u)
     }
 
     fn parameters(&self) -> Vec<(String, f64)> {
@@ -199,6 +213,12 @@ pub struct Arm {
 impl Arm {
     /// The paper's arm, `m = 1.96`, `l = 1.5`.
     pub const PAPER: Arm = Arm { m: 1.96, l: 1.5 };
+
+    /// `f` in any arithmetic: [`Dynamics::rhs`]'s operations.
+    fn field<S: Scalar>(&self, x: &[S], u: &[f64], dx: &mut [S]) {
+        dx[0] = x[1];
+        dx[1] = S::num(-self.m) * x[0].sin() - S::num(self.l) * x[1] + S::num(u[0]);
+    }
 }
 
 impl Dynamics for Arm {
@@ -215,8 +235,17 @@ impl Dynamics for Arm {
     }
 
     fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        dx[0] = x[1];
-        dx[1] = -self.m * x[0].sin() - self.l * x[1] + u[0];
+        self.field(x, u, dx);
+    }
+
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        self.field(x, u, dx);
+        true
+    }
+
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        self.field(x, u, dx);
+        true
     }
 
     fn flow(&self, x: &mut [f64], u: &[f64], duration_secs: f64, substeps: usize, _: &mut Rk4) {
@@ -245,18 +274,6 @@ impl Dynamics for Arm {
         let x2 = region.lo[1].abs().max(region.hi[1].abs());
         let sin = sup_abs_sin(region.lo[0], region.hi[0]);
         Some(vec![x2, self.m.abs() * sin + self.l.abs() * x2 + u[0].abs()])
-    }
-
-    /// `F = (X2, -m sin X1 - l X2 + u)`.
-    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let f2 = x[0].sin().scale(-self.m).sub(x[1].scale(self.l)).add(Interval::point(u[0]));
-        Some(vec![x[1], f2])
-    }
-
-    /// `x1'' = x2'`, `x2'' = -m cos(x1) x2 - l x2'`.
-    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let f2 = self.vector_field_enclosure(x, u)?[1];
-        Some(vec![f2, x[0].cos().mul(x[1]).scale(-self.m).sub(f2.scale(self.l))])
     }
 
     fn parameters(&self) -> Vec<(String, f64)> {
@@ -288,12 +305,17 @@ impl Dynamics for Vehicle {
     /// sin(theta)` and `sin(alpha + theta)/cos(alpha) = sin(theta) + tan(alpha) cos(theta)`, which
     /// needs two transcendental calls instead of six (the build's hot path).
     fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        let tan_phi = u[1].tan();
-        let tan_alpha = tan_phi / 2.0;
-        let (sin_theta, cos_theta) = x[2].sin_cos();
-        dx[0] = u[0] * (cos_theta - tan_alpha * sin_theta);
-        dx[1] = u[0] * (sin_theta + tan_alpha * cos_theta);
-        dx[2] = u[0] * tan_phi;
+        vehicle_field(x, u, dx);
+    }
+
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        vehicle_field(x, u, dx);
+        true
+    }
+
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        vehicle_field(x, u, dx);
+        true
     }
 
     /// `x` and `y` enter neither `f` nor the growth matrix.
@@ -322,28 +344,19 @@ impl Dynamics for Vehicle {
         DMatrix::from_row_slice(3, 3, &[0.0, 0.0, c, 0.0, 0.0, c, 0.0, 0.0, 0.0])
     }
 
-    /// [`Vehicle::rhs`] in intervals, with `tan(phi)` widened by two representable numbers.
-    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let tan_phi = u[1].tan();
-        let tan_phi = Interval::new(tan_phi.next_down().next_down(), tan_phi.next_up().next_up());
-        let tan_alpha = tan_phi.scale(0.5);
-        let (sin, cos) = (x[2].sin(), x[2].cos());
-        Some(vec![
-            cos.sub(tan_alpha.mul(sin)).scale(u[0]),
-            sin.add(tan_alpha.mul(cos)).scale(u[0]),
-            tan_phi.scale(u[0]),
-        ])
-    }
-
-    /// `x'' = -y' theta'`, `y'' = x' theta'`, `theta'' = 0`.
-    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let f = self.vector_field_enclosure(x, u)?;
-        Some(vec![f[1].mul(f[2]).scale(-1.0), f[0].mul(f[2]), Interval::point(0.0)])
-    }
-
     fn parameters(&self) -> Vec<(String, f64)> {
         Vec::new()
     }
+}
+
+/// The vehicle's `f` in any arithmetic (`f64`'s `sin_cos` is `sin` and `cos`).
+fn vehicle_field<S: Scalar>(x: &[S], u: &[f64], dx: &mut [S]) {
+    let (v, tan_phi) = (S::num(u[0]), S::num(u[1]).tan());
+    let tan_alpha = tan_phi / S::num(2.0);
+    let (sin_theta, cos_theta) = (x[2].sin(), x[2].cos());
+    dx[0] = v * (cos_theta - tan_alpha * sin_theta);
+    dx[1] = v * (sin_theta + tan_alpha * cos_theta);
+    dx[2] = v * tan_phi;
 }
 
 /// The vehicle's RK4 over one period under one input, with what depends only on the input
@@ -431,18 +444,31 @@ impl DcDc {
 
     /// The system matrix `A` and offset `b` of a mode (`x' = A x + b`).
     fn affine(&self, u: &[f64]) -> ([[f64; 2]; 2], [f64; 2]) {
-        let DcDc { xc, xl, rc, rl, ro, vs } = *self;
+        self.affine_in(u)
+    }
+
+    /// [`DcDc::affine`] in any arithmetic, the same operations.
+    fn affine_in<S: Scalar>(&self, u: &[f64]) -> ([[S; 2]; 2], [S; 2]) {
+        let [xc, xl, rc, rl, ro, vs] = [self.xc, self.xl, self.rc, self.rl, self.ro, self.vs].map(S::num);
+        let (zero, one, five) = (S::num(0.0), S::num(1.0), S::num(5.0));
         if u[0] < 1.5 {
-            ([[-rl / xl, 0.0], [0.0, -1.0 / (xc * (ro + rc))]], [vs / xl, 0.0])
+            ([[-rl / xl, zero], [zero, -one / (xc * (ro + rc))]], [vs / xl, zero])
         } else {
             (
                 [
-                    [-(rl + ro * rc / (ro + rc)) / xl, -(ro / (5.0 * (ro + rc))) / xl],
-                    [(5.0 * ro / (ro + rc)) / xc, -(1.0 / (ro + rc)) / xc],
+                    [-(rl + ro * rc / (ro + rc)) / xl, -(ro / (five * (ro + rc))) / xl],
+                    [(five * ro / (ro + rc)) / xc, -(one / (ro + rc)) / xc],
                 ],
-                [vs / xl, 0.0],
+                [vs / xl, zero],
             )
         }
+    }
+
+    /// `f` in any arithmetic: [`Dynamics::rhs`]'s operations.
+    fn field<S: Scalar>(&self, x: &[S], u: &[f64], dx: &mut [S]) {
+        let (a, b) = self.affine_in::<S>(u);
+        dx[0] = a[0][0] * x[0] + a[0][1] * x[1] + b[0];
+        dx[1] = a[1][0] * x[0] + a[1][1] * x[1] + b[1];
     }
 }
 
@@ -460,9 +486,17 @@ impl Dynamics for DcDc {
     }
 
     fn rhs(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        let (a, b) = self.affine(u);
-        dx[0] = a[0][0] * x[0] + a[0][1] * x[1] + b[0];
-        dx[1] = a[1][0] * x[0] + a[1][1] * x[1] + b[1];
+        self.field(x, u, dx);
+    }
+
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        self.field(x, u, dx);
+        true
+    }
+
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        self.field(x, u, dx);
+        true
     }
 
     /// [`DcDc::rhs`] with the mode's matrix computed once per period.
@@ -512,18 +546,6 @@ impl Dynamics for DcDc {
         DMatrix::from_row_slice(2, 2, &[a[0][0], a[0][1].abs(), a[1][0].abs(), a[1][1]])
     }
 
-    /// `A X + b` in intervals.
-    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let (a, b) = self.affine(u);
-        Some(affine_enclosure(&a, x, b))
-    }
-
-    /// `x'' = A x' = A (A x + b)`.
-    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let (a, b) = self.affine(u);
-        Some(affine_enclosure(&a, &affine_enclosure(&a, x, b), [0.0, 0.0]))
-    }
-
     fn parameters(&self) -> Vec<(String, f64)> {
         let DcDc { xc, xl, rc, rl, ro, vs } = *self;
         [("xc", xc), ("xl", xl), ("rc", rc), ("rl", rl), ("ro", ro), ("vs", vs)]
@@ -531,11 +553,6 @@ impl Dynamics for DcDc {
             .map(|(k, v)| (k.to_string(), v))
             .collect()
     }
-}
-
-/// `A x + b` over the box `x`, in intervals.
-fn affine_enclosure(a: &[[f64; 2]; 2], x: &[Interval], b: [f64; 2]) -> Vec<Interval> {
-    (0..2).map(|i| x[0].scale(a[i][0]).add(x[1].scale(a[i][1])).add(Interval::point(b[i]))).collect()
 }
 
 /// The largest amount by which a sampled finite-difference Jacobian exceeds the declared Metzler

@@ -85,11 +85,12 @@ fn headline(input: &RecordingInput<'_>) -> String {
     // The reasons read "<level>: <why>"; the level is what a reviewer looks for.
     let (level, why) = input.guarantee_on_plant.split_once(": ").unwrap_or((input.guarantee_on_plant, ""));
     format!(
-        "### {} on the {} plant\n\n**Outcome: {}** · **Guarantee on this plant: {level}**{}{why}\n\nController: {kind}.\n\n",
+        "### {} on the {} plant\n\n**Outcome: {}** · **Guarantee on this plant: {level}**{}{why}\n\nController: {kind}.\n\nAbstraction: {}.\n\n",
         input.world_name,
         input.trace.plant,
         input.trace.outcome.name(),
         if why.is_empty() { "" } else { ": " },
+        input.soundness,
     )
 }
 

@@ -82,6 +82,8 @@ pub struct RecordingInput<'a> {
     pub controller: &'a Controller,
     /// Whether the abstraction is sound by construction.
     pub sound_abstraction: bool,
+    /// What its soundness rests on, in words (validated integration or the RK4 margin).
+    pub soundness: &'a str,
     /// The finished run.
     pub trace: &'a Trace,
     /// Length of the drawn link, m (the Rapier arm's derived length, or 1 for the ODE plant);

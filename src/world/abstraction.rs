@@ -52,8 +52,14 @@ pub(super) fn abstraction(
     }
     let disturbance = disturbance(ctx, a, sets.state_set.dim())?;
     let invariant_coordinates = invariant_coordinates(ctx, a, sets, dynamics, &growth_bound)?;
-    ctx.non_negative("abstraction.integration_margin", a.integration_margin)?;
     let integration = integration(ctx, a, dynamics, &growth_bound, delay_model)?;
+    // With validated integration the margin is extra (the error is proven); with RK4 it is the
+    // estimate of RK4's error.
+    let integration_margin = a.integration_margin.unwrap_or(match integration {
+        Integration::Validated => 0.0,
+        Integration::Rk4 => super::DEFAULT_INTEGRATION_MARGIN,
+    });
+    ctx.non_negative("abstraction.integration_margin", integration_margin)?;
     Ok(AbstractionParams {
         tau_secs,
         nominal_substeps: a.nominal_substeps,
@@ -64,17 +70,18 @@ pub(super) fn abstraction(
             RawOverflow::Clip => Overflow::Clip,
         },
         disturbance,
-        integration_margin: a.integration_margin,
+        integration_margin,
         integration,
         invariant_coordinates,
         skip_avoided_cells: a.skip_avoided_cells,
     })
 }
 
-/// `abstraction.integration`: `"validated"` needs the Metzler growth bound (the enclosure grows
-/// its radius with it), a delay-free model (the time-delay model integrates its own reach tube
-/// with RK4), no invariant coordinates (their classes share one RK4 displacement), and a system
-/// with interval extensions of `f` and `x''`.
+/// `abstraction.integration`: `"validated"` (RK4 with a proven error bound, [`crate::model::validated`])
+/// needs the Metzler growth bound, the sound time-delay model if any, and a system with the
+/// Taylor and rounding arithmetic of its vector field. A world that does not say gets
+/// `"validated"` wherever those hold, and `"rk4"` with the paper's growth bounds and its
+/// time-delay rule (the paper's variants, which carry no proof anyway).
 fn integration(
     ctx: &Ctx<'_>,
     a: &RawAbstraction,
@@ -83,34 +90,34 @@ fn integration(
     delay_model: RawDelayModel,
 ) -> Result<Integration> {
     const KEY: &str = "abstraction.integration";
-    if a.integration == RawIntegration::Rk4 {
-        return Ok(Integration::Rk4);
+    let provable = matches!(growth_bound, GrowthBound::Metzler) && delay_model != RawDelayModel::Paper;
+    match a.integration {
+        Some(RawIntegration::Rk4) => return Ok(Integration::Rk4),
+        None if !provable => return Ok(Integration::Rk4),
+        _ => {}
     }
     if !matches!(growth_bound, GrowthBound::Metzler) {
-        return Err(ctx.err(KEY, "\"validated\" needs growth_bound = \"metzler\""));
-    }
-    if delay_model != RawDelayModel::None {
         return Err(ctx.err(
             KEY,
-            "\"validated\" is for delay-free models: the time-delay model's reach tube is integrated by RK4 (use \"rk4\"; a world with a non-zero delay gets the time-delay model unless abstraction.delay_model = \"none\", which carries no guarantee on the delayed plant)",
+            "\"validated\" needs growth_bound = \"metzler\"; allowed with this growth bound: \"rk4\"",
         ));
     }
-    if !a.invariant_coordinates.is_empty() {
+    if delay_model == RawDelayModel::Paper {
         return Err(ctx.err(
             KEY,
-            "\"validated\" encloses every cell's own solution: remove abstraction.invariant_coordinates",
+            "\"validated\" needs the sound time-delay model (the paper's rule of eq. (17) has no proof to give); allowed with delay_model = \"paper\": \"rk4\"",
         ));
     }
     let n = dynamics.state_dim();
-    let probe = vec![crate::math::interval::Interval::point(0.0); n];
+    let probe =
+        vec![crate::model::validated::Series::constant(crate::math::interval::Interval::point(0.0)); n];
+    let mut out = probe.clone();
     let u = vec![0.0; dynamics.input_dim()];
-    if dynamics.vector_field_enclosure(&probe, &u).is_none()
-        || dynamics.second_derivative_enclosure(&probe, &u).is_none()
-    {
+    if !dynamics.field_series(&probe, &u, &mut out) {
         return Err(ctx.err(
             KEY,
             format!(
-                "the {} system has no interval extension of its vector field; allowed: \"rk4\"",
+                "the {} system gives no Taylor and rounding arithmetic of its vector field; allowed: \"rk4\"",
                 dynamics.name()
             ),
         ));

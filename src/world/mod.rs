@@ -103,20 +103,26 @@ impl Dynamics for System {
         self.dynamics().derivative_bound(region, u)
     }
 
-    fn vector_field_enclosure(
+    fn field_series(
         &self,
-        x: &[crate::math::interval::Interval],
+        x: &[crate::model::validated::Series],
         u: &[f64],
-    ) -> Option<Vec<crate::math::interval::Interval>> {
-        self.dynamics().vector_field_enclosure(x, u)
+        dx: &mut [crate::model::validated::Series],
+    ) -> bool {
+        self.dynamics().field_series(x, u, dx)
     }
 
-    fn second_derivative_enclosure(
+    fn field_rounded(
         &self,
-        x: &[crate::math::interval::Interval],
+        x: &[crate::model::validated::Rounded],
         u: &[f64],
-    ) -> Option<Vec<crate::math::interval::Interval>> {
-        self.dynamics().second_derivative_enclosure(x, u)
+        dx: &mut [crate::model::validated::Rounded],
+    ) -> bool {
+        self.dynamics().field_rounded(x, u, dx)
+    }
+
+    fn growth_matrix_holds(&self, region: &[crate::math::interval::Interval], u: &[f64]) -> bool {
+        self.dynamics().growth_matrix_holds(region, u)
     }
 
     fn parameters(&self) -> Vec<(String, f64)> {

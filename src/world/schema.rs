@@ -141,10 +141,8 @@ pub(super) struct RawAbstraction {
     #[serde(default)]
     pub(super) overflow: RawOverflow,
     pub(super) disturbance: Option<Vec<f64>>,
-    #[serde(default = "default_margin")]
-    pub(super) integration_margin: f64,
-    #[serde(default)]
-    pub(super) integration: RawIntegration,
+    pub(super) integration_margin: Option<f64>,
+    pub(super) integration: Option<RawIntegration>,
     pub(super) delay_model: Option<RawDelayModel>,
     pub(super) delay_segments: Option<RawDelaySegments>,
     pub(super) delay_controller: Option<RawDelayController>,
@@ -157,11 +155,11 @@ pub(super) struct RawAbstraction {
     pub(super) skip_avoided_cells: bool,
 }
 
-/// `abstraction.integration`: RK4 plus a margin, or a validated enclosure.
-#[derive(Debug, Deserialize, Clone, Copy, Default, PartialEq, Eq)]
+/// `abstraction.integration`: RK4 with a proven error bound (the default wherever it applies),
+/// or RK4 plus an estimated margin.
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub(super) enum RawIntegration {
-    #[default]
     Rk4,
     Validated,
 }
@@ -209,10 +207,6 @@ pub(super) enum RawDelaySegments {
 
 fn default_substeps() -> usize {
     20
-}
-
-fn default_margin() -> f64 {
-    super::DEFAULT_INTEGRATION_MARGIN
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, Default)]

@@ -28,6 +28,7 @@ pub mod levels;
 pub mod spline;
 pub mod state;
 pub mod rule;
+mod validation;
 pub mod cell_hull;
 mod build;
 mod dense;

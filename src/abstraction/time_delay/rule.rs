@@ -15,9 +15,12 @@ use crate::abstraction::overapprox::{Overapproximation, Successors};
 use crate::abstraction::time_delay::levels::{Level, LevelLattice};
 use crate::abstraction::time_delay::params::DelaySteps;
 use crate::abstraction::time_delay::spline::Hats;
+use crate::abstraction::time_delay::validation::Validation;
 use crate::error::{Error, Result};
+use crate::math::interval::Interval;
 use crate::math::{BoxN, LinearGrowth, Rk4};
 use crate::model::Dynamics;
+use crate::model::validated::{Rounded, Scalar, Series};
 use crate::space::grid::CellId;
 
 /// What one period does from a cell (and, for the sound rule, an applied input and a level).
@@ -51,6 +54,17 @@ impl<D: Dynamics> DelayedDynamics<D> {
     }
 }
 
+impl<D> DelayedDynamics<D> {
+    /// [`Dynamics::rhs`]'s `dx[j] += gain x_j` in any arithmetic; `true`.
+    fn add_instant<S: Scalar>(&self, x: &[S], dx: &mut [S]) -> bool {
+        if self.instant_gain != 0.0 {
+            let j = self.component;
+            dx[j] = dx[j] + S::num(self.instant_gain) * x[j];
+        }
+        true
+    }
+}
+
 impl<D: Dynamics> Dynamics for DelayedDynamics<D> {
     fn name(&self) -> &str {
         self.inner.name()
@@ -77,6 +91,19 @@ impl<D: Dynamics> Dynamics for DelayedDynamics<D> {
             l[(self.component, self.component)] += self.instant_gain;
         }
         l
+    }
+
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        self.inner.field_series(x, u, dx) && self.add_instant(x, dx)
+    }
+
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        self.inner.field_rounded(x, u, dx) && self.add_instant(x, dx)
+    }
+
+    /// With the instantaneous gain on the diagonal of both the Jacobian and `L`.
+    fn growth_matrix_holds(&self, region: &[Interval], u: &[f64]) -> bool {
+        self.inner.growth_matrix_holds(region, u)
     }
 
     fn derivative_bound(&self, region: &BoxN, u: &[f64]) -> Option<Vec<f64>> {
@@ -121,6 +148,8 @@ pub struct SoundRule<'a> {
     /// half-width: each costs two matrix exponentials, and a build asks for few distinct ones
     /// (one per input and level) many times. At most [`GROWTH_CACHE_ENTRIES`].
     growth_cache: RwLock<HashMap<GrowthKey, Arc<Growth>>>,
+    /// With validated integration, what the pieces' error bounds share ([`Validation`]).
+    validation: Option<Box<Validation>>,
 }
 
 /// A growth map's arguments: applied input, the bits of the delayed term's half-width and of
@@ -144,8 +173,23 @@ pub struct Piece {
 /// The most growth maps a [`SoundRule`] keeps (about 1 KB each); beyond, they are recomputed.
 const GROWTH_CACHE_ENTRIES: usize = 1 << 14;
 
-/// The delayed term's interval `alpha · [lo, hi]` as its midpoint and half-width.
-fn scaled_interval(gain: f64, (lo, hi): (f64, f64)) -> (f64, f64) {
+/// The length in seconds and the RK4 substeps of the piece `[start, end)` of a period (as
+/// fractions of it): the whole period gets `nominal_substeps`, a part its share, at least one.
+pub(super) fn piece_shape(start: f64, end: f64, tau_secs: f64, nominal_substeps: usize) -> (f64, usize) {
+    if start == 0.0 && end == 1.0 {
+        (tau_secs, nominal_substeps)
+    } else {
+        ((end - start) * tau_secs, ((nominal_substeps as f64 * (end - start)).round() as usize).max(1))
+    }
+}
+
+/// The delayed term's interval `alpha · [lo, hi]` as its midpoint and half-width; validated, a
+/// half-width rounded up so that `mid ± half` holds the real interval.
+pub(super) fn scaled_interval(gain: f64, (lo, hi): (f64, f64), validated: bool) -> (f64, f64) {
+    if validated {
+        let i = Interval::point(gain) * Interval::new(lo, hi);
+        return (i.mid(), i.rad());
+    }
     let (a, b) = (gain * lo, gain * hi);
     (0.5 * (a + b), 0.5 * (a - b).abs())
 }
@@ -166,9 +210,17 @@ impl<'a> SoundRule<'a> {
                 ),
             ));
         }
-        let growth_matrices =
+        let growth_matrices: Vec<DMatrix<f64>> =
             over.inputs().input_ids().map(|u| dynamics.growth_matrix(over.inputs().input(u))).collect();
-        Ok(SoundRule { over, steps, lattice, growth_matrices, growth_cache: RwLock::default() })
+        // Only a period of several pieces, or one with a delayed term, integrates its own
+        // nominal; one whole delay-free piece is the over-approximation's reach box.
+        let own_nominal = steps.n_segments > 0 || steps.pieces().len() > 1;
+        let validation = if over.is_validated() && own_nominal {
+            Some(Box::new(Validation::new(over, steps, lattice, &growth_matrices)?))
+        } else {
+            None
+        };
+        Ok(SoundRule { over, steps, lattice, growth_matrices, growth_cache: RwLock::default(), validation })
     }
 
     /// The over-approximation it refines.
@@ -240,15 +292,14 @@ impl<'a> SoundRule<'a> {
         self.steps
             .pieces()
             .into_iter()
-            .map(|(start, end, input, lag)| Piece {
-                secs: if start == 0.0 && end == 1.0 { tau } else { (end - start) * tau },
-                substeps: if start == 0.0 && end == 1.0 {
-                    n
-                } else {
-                    ((n as f64 * (end - start)).round() as usize).max(1)
-                },
-                applied: window[input.min(window.len() - 1)],
-                delayed: lags.get(lag).copied(),
+            .map(|(start, end, input, lag)| {
+                let (secs, substeps) = piece_shape(start, end, tau, n);
+                Piece {
+                    secs,
+                    substeps,
+                    applied: window[input.min(window.len() - 1)],
+                    delayed: lags.get(lag).copied(),
+                }
             })
             .collect()
     }
@@ -273,8 +324,8 @@ impl<'a> SoundRule<'a> {
         let mut x = start.clone();
         for piece in pieces {
             let interval = piece.delayed.map(|l| self.lattice.interval(l));
-            let (delayed_mid, delayed_half) =
-                interval.map_or((0.0, 0.0), |i| scaled_interval(self.steps.gain, i));
+            let (delayed_mid, delayed_half) = interval
+                .map_or((0.0, 0.0), |i| scaled_interval(self.steps.gain, i, self.validation.is_some()));
             let growth = self.growth(piece.applied, delayed_half, piece.secs, piece.substeps);
             self.nominal_path(cell.id, &mut x, piece, delayed_mid, rk4, &mut path)?;
             radius = growth.period.apply(&radius);
@@ -282,14 +333,28 @@ impl<'a> SoundRule<'a> {
         }
         let margin = params.integration_margin;
         let end = &path[path.len() - start.len()..];
-        let radius: Vec<f64> = radius.into_iter().map(|r| r + margin).collect();
-        let reach = BoxN::around(end, &radius);
+        let (reach, tube_margin) = match &self.validation {
+            None => {
+                let radius: Vec<f64> = radius.into_iter().map(|r| r + margin).collect();
+                (BoxN::around(end, &radius), vec![margin; start.len()])
+            }
+            Some(validation) => {
+                let (error, tube) = validation.errors(self.over, pieces)?;
+                let (mut lo, mut hi) = (end.to_vec(), end.to_vec());
+                for i in 0..lo.len() {
+                    let rounding = 2.0 * f64::EPSILON * end[i].abs();
+                    let r = (radius[i] * (1.0 + 1e-9) + error[i] + margin + rounding).next_up();
+                    (lo[i], hi[i]) = ((end[i] - r).next_down(), (end[i] + r).next_up());
+                }
+                (BoxN::new(lo, hi), tube.iter().map(|e| (e + margin).next_up()).collect())
+            }
+        };
         let successors = self.over.successors(&reach);
         // With Theta = 0 no history is kept, so there is no new segment to bound.
         if pieces.iter().all(|p| p.delayed.is_none()) {
             return Ok(StepResult { successors, reach, new_level: None, tube: None });
         }
-        let tube = self.tube_range(&path, &r0, pieces, &growths)?;
+        let tube = self.tube_range(&path, &r0, pieces, &growths, &tube_margin)?;
         let new_level = Some(self.lattice.round_outward(tube.0, tube.1)?);
         Ok(StepResult { successors, reach, new_level, tube: Some(tube) })
     }
@@ -336,7 +401,7 @@ impl<'a> SoundRule<'a> {
         Ok(())
     }
 
-    /// The range of `x_j` over the reach tube: the hull of the substep boxes `path[i] ± r(s_i)`
+    /// The range of `x_j` over the reach tube: the hull of the substep boxes `path[i] ± (r(s_i) + margin)`
     /// (the radius grown piece by piece with each piece's substep map), widened by `h B_j / 2`
     /// for the motion between substeps, where `h` is the longest substep and `B` bounds `|x'|`,
     /// under every piece's input and delayed term, on a box `H + δ` that provably contains the
@@ -347,18 +412,18 @@ impl<'a> SoundRule<'a> {
         r0: &[f64],
         pieces: &[Piece],
         growths: &[(Arc<Growth>, (f64, f64))],
+        margin: &[f64],
     ) -> Result<(f64, f64)> {
         let params = self.over.params();
         let n = r0.len();
         let j = self.steps.component;
-        let margin = params.integration_margin;
         let mut hull = BoxN::new(vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
         let (mut r, mut next) = (r0.to_vec(), vec![0.0; n]);
         let mut points = path.chunks_exact(n);
         let mut include = |x: &[f64], r: &[f64]| {
             for k in 0..n {
-                hull.lo[k] = hull.lo[k].min(x[k] - r[k] - margin);
-                hull.hi[k] = hull.hi[k].max(x[k] + r[k] + margin);
+                hull.lo[k] = hull.lo[k].min(x[k] - r[k] - margin[k]);
+                hull.hi[k] = hull.hi[k].max(x[k] + r[k] + margin[k]);
             }
         };
         if let Some(first) = points.next() {

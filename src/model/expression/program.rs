@@ -16,6 +16,7 @@ use super::parse::{Ast, BinaryOp};
 use super::{ExpressionError, Names};
 
 use crate::math::interval::Interval;
+use crate::model::validated::Scalar;
 
 /// The functions of one argument.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -641,6 +642,44 @@ impl Program {
             registers.push(value.filter(|i| i.is_finite()).ok_or_else(|| self.refusal(r, false))?);
         }
         Ok(self.outputs.iter().map(|&o| registers[o as usize]).collect())
+    }
+
+    /// f in any arithmetic ([`Scalar`]): every operation of the program, the same as
+    /// [`Program::eval`] performs in `f64` (the folded constants as their doubles and the real
+    /// numbers they enclose).
+    pub fn eval_scalar<S: Scalar>(&self, x: &[S], u: &[S], dx: &mut [S]) {
+        let mut registers: Vec<S> = Vec::with_capacity(self.ops.len());
+        for op in &self.ops {
+            let v = |a: u32| registers[a as usize];
+            let value = match *op {
+                Op::Const(c, i) => S::folded(c, i),
+                Op::State(s) => x[s as usize],
+                Op::Input(i) => u[i as usize],
+                Op::Neg(a) => -v(a),
+                Op::Binary(BinaryOp::Add, a, b) => v(a) + v(b),
+                Op::Binary(BinaryOp::Sub, a, b) => v(a) - v(b),
+                Op::Binary(BinaryOp::Mul, a, b) => v(a) * v(b),
+                Op::Binary(BinaryOp::Div, a, b) => v(a) / v(b),
+                Op::Power(a, n) => v(a).powi(n),
+                Op::Unary(f, a) => match f {
+                    Function::Sin => v(a).sin(),
+                    Function::Cos => v(a).cos(),
+                    Function::Tan => v(a).tan(),
+                    Function::Atan => v(a).atan(),
+                    Function::Exp => v(a).exp(),
+                    Function::Log => v(a).ln(),
+                    Function::Sqrt => v(a).sqrt(),
+                    Function::Abs => v(a).abs(),
+                    Function::Tanh => v(a).tanh(),
+                },
+                Op::Min(a, b) => v(a).min(v(b)),
+                Op::Max(a, b) => v(a).max(v(b)),
+            };
+            registers.push(value);
+        }
+        for (d, &o) in dx.iter_mut().zip(&self.outputs) {
+            *d = registers[o as usize];
+        }
     }
 
     /// Enclosures of f and of its Jacobian `∂f_i/∂x_j` over the box `x` for inputs in the box

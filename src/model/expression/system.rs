@@ -6,7 +6,8 @@
 //! solution that starts in the domain, over one sampling period. [`ExpressionSystem::prepare`]
 //! finds that set per input: a box `E` with `D + [0, tau] F(E) ⊆ E` (Picard–Lindelöf, by interval
 //! iteration from the domain `D`), and reads `L(u)` off the interval Jacobian over `E`. The same
-//! interval program gives the enclosures that `integration = "validated"` needs.
+//! program, as Taylor series and as a running error analysis, gives `integration = "validated"`
+//! its proof (`model::validated`).
 
 use std::collections::HashMap;
 
@@ -18,7 +19,7 @@ use super::{ExpressionError, Names, Program, compile};
 use crate::math::interval::Interval;
 use crate::math::{BoxN, Rk4};
 use crate::model::Dynamics;
-use crate::model::enclosure::apriori_box;
+use crate::model::validated::{Rounded, Scalar, Series, apriori_box};
 
 /// Registers kept on the stack for [`Dynamics::rhs`]; longer programs use a buffer per thread.
 const STACK_REGISTERS: usize = 64;
@@ -157,6 +158,15 @@ impl ExpressionSystem {
             );
             fail(domain, on_domain, ExpressionError { component: None, column: None, message })
         })?;
+        // Widened by a fiftieth of its width (and a little more), so that the matrix also holds
+        // on the slightly different boxes of validated integration's substeps.
+        let reach: Vec<Interval> = reach
+            .iter()
+            .map(|i| {
+                let grow = 0.02 * (i.hi - i.lo) + 1e-6 * (1.0 + i.lo.abs().max(i.hi.abs()));
+                Interval::new(i.lo - grow, i.hi + grow)
+            })
+            .collect();
         let region = BoxN::new(reach.iter().map(|i| i.lo).collect(), reach.iter().map(|i| i.hi).collect());
         let j = self.program.jacobian(&reach, &box_u).map_err(|e| fail(&region, on_reach, e))?;
         let n = self.names.states.len();
@@ -289,21 +299,28 @@ impl Dynamics for ExpressionSystem {
         Some(f.iter().map(|i| i.lo.abs().max(i.hi.abs())).collect())
     }
 
-    fn vector_field_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        self.program.enclose(x, &points(u)).ok()
+    fn field_series(&self, x: &[Series], u: &[f64], dx: &mut [Series]) -> bool {
+        self.program.eval_scalar(x, &u.iter().map(|v| Series::num(*v)).collect::<Vec<_>>(), dx);
+        true
     }
 
-    /// `x'' = J_f(x) f(x, u)`, from the interval Jacobian and the enclosure of f.
-    fn second_derivative_enclosure(&self, x: &[Interval], u: &[f64]) -> Option<Vec<Interval>> {
-        let j = self.program.jacobian(x, &points(u)).ok()?;
-        let row = |gradient: &Vec<Option<Interval>>| {
-            gradient
-                .iter()
-                .zip(&j.values)
-                .filter_map(|(d, f)| d.map(|d| d * *f))
-                .fold(Interval::point(0.0), |sum, term| sum + term)
-        };
-        Some(j.jacobian.iter().map(row).collect())
+    fn field_rounded(&self, x: &[Rounded], u: &[f64], dx: &mut [Rounded]) -> bool {
+        self.program.eval_scalar(x, &u.iter().map(|v| Rounded::num(*v)).collect::<Vec<_>>(), dx);
+        true
+    }
+
+    /// The interval Jacobian over `region` within `L(u)` (which was read off the Jacobian over
+    /// one period's solutions from the domain).
+    fn growth_matrix_holds(&self, region: &[Interval], u: &[f64]) -> bool {
+        let l = self.growth_matrix(u);
+        let Ok(j) = self.program.jacobian(region, &points(u)) else { return false };
+        j.jacobian.iter().enumerate().all(|(i, row)| {
+            row.iter().enumerate().all(|(k, d)| match d {
+                None => true,
+                Some(d) if i == k => d.hi <= l[(i, k)],
+                Some(d) => d.lo.abs().max(d.hi.abs()) <= l[(i, k)],
+            })
+        })
     }
 
     fn parameters(&self) -> Vec<(String, f64)> {

@@ -247,7 +247,7 @@ fn the_specialised_flow_is_the_generic_rk4_bit_for_bit() {
 #[test]
 fn a_stiff_field_is_enclosed_over_pieces_of_the_period() {
     use crate::math::BoxN;
-    use crate::model::enclosure::apriori_box;
+    use crate::model::validated::apriori_box;
     let n = names(&["x"], &[], &[]);
     let system = ExpressionSystem::new(n, &["-20 * x".to_string()]).expect("valid");
     let domain = BoxN::new(vec![-1.0], vec![1.0]);
