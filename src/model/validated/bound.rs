@@ -160,17 +160,20 @@ fn step_growth(l: &DMatrix<f64>, h: f64) -> DMatrix<f64> {
 /// A box `W` that every solution from a point within `delta` of an exact solution from `start`
 /// stays in over a step, for the whole duration: the a priori box `E` of the duration's
 /// solutions from `start`, widened by `4 delta`. While such a solution is in `W`, it stays
-/// within `|e^{L h}| delta < 4 delta` of the exact one (the growth bound, with `L` checked on
-/// `W`), which is in `E`: so it never reaches `W`'s boundary. `None` where `E` is not found,
-/// `L` does not hold on `W` or `|e^{L h}|` reaches 4 (then the steps' own boxes serve alone).
+/// within `e^{|L| s} delta` of the exact one for `s <= h` (the growth bound, with `L` checked on
+/// `W`; `e^{|L| s}` bounds `|e^{L s}|` and grows with `s`), which is below `4 delta` componentwise,
+/// and the exact one is in `E`: so it never reaches `W`'s boundary. `None` where `E` is not
+/// found, `L` does not hold on `W` or `e^{|L| h} delta` reaches `4 delta` (then the steps' own
+/// boxes serve alone).
 fn within(
     field: &Field<'_>,
-    carry: &DMatrix<f64>,
+    carry_sup: &DMatrix<f64>,
     start: &[Interval],
     duration_secs: f64,
     delta: &[f64],
 ) -> Option<Vec<Interval>> {
-    let grows = (0..carry.nrows()).any(|i| (0..carry.ncols()).map(|j| carry[(i, j)]).sum::<f64>() >= 4.0);
+    let n = delta.len();
+    let grows = (0..n).any(|i| (0..n).map(|j| carry_sup[(i, j)] * delta[j]).sum::<f64>() >= 4.0 * delta[i]);
     let period = pieces_box(field, start, duration_secs, 0.0).ok()?;
     let w: Vec<Interval> =
         period.iter().zip(delta).map(|(e, d)| *e + Interval::new(-4.0 * d, 4.0 * d)).collect();
@@ -266,9 +269,10 @@ pub fn rk4_error_bound(
     let steps = substeps.max(1);
     let h = duration_secs / steps as f64;
     let carry = step_growth(growth, h);
+    let carry_sup = step_growth(&growth.map(f64::abs), h);
     let mut delta: Vec<f64> = start.iter().map(|i| 1e-9 * (1.0 + mag(*i))).collect();
     for _ in 0..DELTA_ROUNDS {
-        let bound = chain(field, &carry, start, (h, steps, duration_secs), &delta)?;
+        let bound = chain(field, (&carry, &carry_sup), start, (h, steps, duration_secs), &delta)?;
         if bound.sup.iter().zip(&delta).all(|(e, d)| e <= d) {
             return Ok(bound);
         }
@@ -280,7 +284,7 @@ pub fn rk4_error_bound(
 /// The recursion of the module's doc over the steps, for one widening `delta`.
 fn chain(
     field: &Field<'_>,
-    carry: &DMatrix<f64>,
+    (carry, carry_sup): (&DMatrix<f64>, &DMatrix<f64>),
     start: &[Interval],
     (h, steps, duration_secs): (f64, usize, f64),
     delta: &[f64],
@@ -290,7 +294,7 @@ fn chain(
     let (mut b, mut last, mut path) = (start.to_vec(), start.to_vec(), start.to_vec());
     let (mut e, mut sup) = (vec![0.0; n], vec![0.0; n]);
     let mut spread = Spread::new(start);
-    let within = within(field, carry, start, duration_secs, delta);
+    let within = within(field, carry_sup, start, duration_secs, delta);
     for k in 0..steps {
         let t_secs = k as f64 * h;
         let y: Vec<Interval> = b.iter().zip(delta).map(|(i, d)| *i + Interval::new(-d, *d)).collect();
