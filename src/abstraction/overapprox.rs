@@ -7,7 +7,6 @@ use nalgebra::DMatrix;
 use crate::abstraction::inputs::{InputId, InputSet};
 use crate::abstraction::params::{AbstractionParams, GrowthBound, Integration, NominalStart, Overflow};
 use crate::error::{Error, Result, number};
-use crate::math::interval::Interval;
 use crate::math::{BoxN, LinearGrowth, Rk4};
 use crate::model::validated::{BoundFailure, Field, rk4_error_bound};
 use crate::model::{Dynamics, LANES, metzler_bound_violation};
@@ -166,8 +165,7 @@ fn validated_bounds(
     if !matches!(params.growth_bound, GrowthBound::Metzler) {
         return Err(Error::invalid("integration", "validated integration needs the Metzler growth bound"));
     }
-    let start: Vec<Interval> =
-        domain.lo.iter().zip(&domain.hi).map(|(lo, hi)| Interval::new(*lo, *hi)).collect();
+    let start = domain.intervals();
     let ids: Vec<InputId> = inputs.input_ids().collect();
     ids.par_iter()
         .map(|id| {

@@ -16,6 +16,11 @@ pub struct BoxN {
 }
 
 impl BoxN {
+    /// The box as one interval per axis.
+    pub fn intervals(&self) -> Vec<interval::Interval> {
+        self.lo.iter().zip(&self.hi).map(|(&lo, &hi)| interval::Interval::new(lo, hi)).collect()
+    }
+
     /// The box `[[lo, hi]]`.
     pub fn new(lo: Vec<f64>, hi: Vec<f64>) -> Self {
         debug_assert_eq!(lo.len(), hi.len());

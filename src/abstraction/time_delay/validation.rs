@@ -11,9 +11,9 @@ use crate::abstraction::time_delay::levels::LevelLattice;
 use crate::abstraction::time_delay::params::DelaySteps;
 use crate::abstraction::time_delay::rule::{Piece, piece_shape, scaled_interval};
 use crate::error::{Error, Result, number};
+use crate::math::LinearGrowth;
 use crate::math::interval::Interval;
-use crate::math::{BoxN, LinearGrowth};
-use crate::model::validated::{Field, rk4_error_bound};
+use crate::model::validated::{Field, mag, rk4_error_bound};
 
 /// The validated bounds of the pieces' nominal RK4 solutions, for every piece of a period and
 /// every applied input, computed when the rule is made. The first piece starts in the domain;
@@ -52,11 +52,6 @@ struct AllBounds {
     path: Vec<Interval>,
 }
 
-/// A box as intervals.
-fn intervals(b: &BoxN) -> Vec<Interval> {
-    b.lo.iter().zip(&b.hi).map(|(lo, hi)| Interval::new(*lo, *hi)).collect()
-}
-
 /// Rounds of widening the delayed term's interval before it counts as not settled.
 const DELAYED_ROUNDS: usize = 8;
 
@@ -79,7 +74,7 @@ impl Validation {
             .map(|(start, end, _, _)| piece_shape(start, end, params.tau_secs, params.nominal_substeps))
             .collect();
         let (j, gain) = (steps.component, steps.gain);
-        let domain = intervals(&over.partition().domain());
+        let domain = over.partition().domain().intervals();
         // The levels of a range: the range widened by two lattice steps, times alpha.
         let levels = |range: Interval| -> Interval {
             let step = 2.0 * lattice.step();
@@ -233,10 +228,6 @@ fn piece_bound_of(l: &DMatrix<f64>, secs: f64) -> (DMatrix<f64>, DMatrix<f64>) {
         enlarge(LinearGrowth::new(l, &zero, secs).transition),
         enlarge(LinearGrowth::new(&l.map(f64::abs), &zero, secs).transition),
     )
-}
-
-fn mag(i: Interval) -> f64 {
-    i.lo.abs().max(i.hi.abs())
 }
 
 fn hull(a: &[Interval], b: &[Interval]) -> Vec<Interval> {

@@ -69,10 +69,6 @@ fn bits(u: &[f64]) -> Vec<u64> {
     u.iter().map(|v| v.to_bits()).collect()
 }
 
-fn intervals(b: &BoxN) -> Vec<Interval> {
-    b.lo.iter().zip(&b.hi).map(|(&lo, &hi)| Interval::new(lo, hi)).collect()
-}
-
 fn points(u: &[f64]) -> Vec<Interval> {
     u.iter().map(|&v| Interval::point(v)).collect()
 }
@@ -196,7 +192,7 @@ impl ExpressionSystem {
         let mut pieces = 1;
         while pieces <= MAX_PIECES {
             let h = tau_secs / pieces as f64;
-            let mut start = intervals(domain);
+            let mut start = domain.intervals();
             let mut hull = start.clone();
             let mut settled = true;
             for _ in 0..pieces {
@@ -295,7 +291,7 @@ impl Dynamics for ExpressionSystem {
     }
 
     fn derivative_bound(&self, region: &BoxN, u: &[f64]) -> Option<Vec<f64>> {
-        let f = self.program.enclose(&intervals(region), &points(u)).ok()?;
+        let f = self.program.enclose(&region.intervals(), &points(u)).ok()?;
         Some(f.iter().map(|i| i.lo.abs().max(i.hi.abs())).collect())
     }
 

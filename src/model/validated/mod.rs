@@ -20,5 +20,5 @@ mod tests;
 pub use apriori::apriori_box;
 pub use bound::{BoundFailure, Field, Rk4ErrorBound, rk4_error_bound};
 pub use rounded::Rounded;
-pub use scalar::Scalar;
+pub use scalar::{Scalar, mag};
 pub use series::{ORDER, Series};

@@ -88,7 +88,7 @@ impl Scalar for f64 {
 }
 
 /// `max(|lo|, |hi|)`.
-pub(crate) fn mag(i: Interval) -> f64 {
+pub fn mag(i: Interval) -> f64 {
     i.lo.abs().max(i.hi.abs())
 }
 

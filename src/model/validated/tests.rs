@@ -96,10 +96,6 @@ fn fine(dynamics: &dyn Dynamics, x0: &[f64], u: &[f64], tau: f64) -> Vec<f64> {
     x
 }
 
-fn intervals(b: &BoxN) -> Vec<Interval> {
-    b.lo.iter().zip(&b.hi).map(|(lo, hi)| Interval::new(*lo, *hi)).collect()
-}
-
 /// The largest error of the build's RK4 against a fine solution from random starts of the box,
 /// and the validated bound, per component.
 fn observed_and_bound(
@@ -111,7 +107,7 @@ fn observed_and_bound(
     perturbation: f64,
 ) -> (Vec<f64>, Vec<f64>, bool) {
     let field = Field { dynamics, u, extra: None };
-    let bound = rk4_error_bound(&field, &dynamics.growth_matrix(u), &intervals(region), tau, substeps)
+    let bound = rk4_error_bound(&field, &dynamics.growth_matrix(u), &region.intervals(), tau, substeps)
         .unwrap_or_else(|f| panic!("{}: {f:?}", dynamics.name()));
     let n = dynamics.state_dim();
     let mut rng = SplitMix64::new(5);
@@ -216,7 +212,7 @@ fn validated_bounds_hold_the_rk4_error_on_random_systems() {
 fn a_perturbed_nominal_leaves_the_validated_box() {
     let region = BoxN::new(vec![-1.0, -1.0], vec![1.0, 1.0]);
     let field = Field { dynamics: &Arm::PAPER, u: &[0.5], extra: None };
-    let bound = rk4_error_bound(&field, &Arm::PAPER.growth_matrix(&[0.5]), &intervals(&region), 0.2, 20)
+    let bound = rk4_error_bound(&field, &Arm::PAPER.growth_matrix(&[0.5]), &region.intervals(), 0.2, 20)
         .expect("bound");
     let (_, _, unperturbed) = observed_and_bound(&Arm::PAPER, &[0.5], &region, 0.2, 20, 0.0);
     assert!(unperturbed);
@@ -255,8 +251,8 @@ fn an_added_constant_is_part_of_the_field() {
     let plain = Field { dynamics: &Arm::PAPER, u: &[0.0], extra: None };
     let shifted = Field { dynamics: &Arm::PAPER, u: &[0.0], extra: Some((1, Interval::new(-0.3, 0.3))) };
     let growth = Arm::PAPER.growth_matrix(&[0.0]);
-    let a = rk4_error_bound(&plain, &growth, &intervals(&region), 0.2, 20).expect("bound");
-    let b = rk4_error_bound(&shifted, &growth, &intervals(&region), 0.2, 20).expect("bound");
+    let a = rk4_error_bound(&plain, &growth, &region.intervals(), 0.2, 20).expect("bound");
+    let b = rk4_error_bound(&shifted, &growth, &region.intervals(), 0.2, 20).expect("bound");
     assert!(b.end[1] >= a.end[1], "{a:?} {b:?}");
     for i in 0..2 {
         assert!(b.reach[i].contains(a.reach[i]), "{a:?} {b:?}");
