@@ -51,7 +51,7 @@ pub struct Stage {
 impl Stage {
     /// The nodes with a value.
     pub fn domain_size(&self) -> usize {
-        self.value.iter().filter(|v| v.is_some()).count()
+        self.value.domain_size()
     }
 }
 
@@ -126,11 +126,26 @@ impl Values {
         self.iter().collect()
     }
 
-    /// The nodes with a value.
+    /// The nodes with a value (each representation read as a slice: on 10^8 states a `get`
+    /// per node cost a second per stage).
     pub fn domain(&self) -> NodeSet {
         match self {
+            Values::Steps(steps) => NodeSet::from_fn(steps.len(), |c| steps[c] != Values::NONE),
+            Values::Steps16(steps) => NodeSet::from_fn(steps.len(), |c| steps[c] != u16::MAX),
+            Values::Steps8(steps) => NodeSet::from_fn(steps.len(), |c| steps[c] != u8::MAX),
+            Values::Winning(mask) => NodeSet::from_mask(mask),
             Values::WinningSet(set) => set.clone(),
-            _ => NodeSet::from_fn(self.len(), |c| self.get(c).is_some()),
+        }
+    }
+
+    /// The number of nodes with a value.
+    pub fn domain_size(&self) -> usize {
+        match self {
+            Values::Steps(steps) => steps.iter().filter(|v| **v != Values::NONE).count(),
+            Values::Steps16(steps) => steps.iter().filter(|v| **v != u16::MAX).count(),
+            Values::Steps8(steps) => steps.iter().filter(|v| **v != u8::MAX).count(),
+            Values::Winning(mask) => mask.iter().filter(|m| **m).count(),
+            Values::WinningSet(set) => set.count(),
         }
     }
 }

@@ -114,10 +114,11 @@ fn any_in(words: &[u32], masks: &[u64], block: &[u64]) -> bool {
 }
 
 /// Scratch bitsets of one worker: the union of the frontier's pre masks for one leading input
-/// (a block's words), and per leading input `a` the states of the predecessor block found at
-/// this level.
+/// (a block's words), per run of frontier blocks the union of their cells, and per leading input
+/// `a` the states of the predecessor block found at this level.
 struct Scratch {
     union: Vec<u64>,
+    merged: Vec<u64>,
     found: Vec<u64>,
     words_per_block: usize,
 }
@@ -126,6 +127,7 @@ impl Scratch {
     fn new(shape: &Shape) -> Self {
         Scratch {
             union: vec![0; shape.words_per_block],
+            merged: vec![0; shape.n_inputs * shape.words_per_block],
             found: vec![0; shape.n_inputs * shape.words_per_block],
             words_per_block: shape.words_per_block,
         }
@@ -174,6 +176,14 @@ fn level(
 }
 
 /// [`level`] for the frontier blocks of one prefix.
+///
+/// The blocks `(prefix, u)` whose states apply the same window from a predecessor (all of them
+/// unless the window reaches the chosen input, `k = 1` and `w = 2`) form a run, and a run's
+/// frontier cells are merged before the pre masks are read: `Pre_α(∪_u F_u) = ∪_u Pre_α(F_u)`,
+/// so each frontier cell's masks are read once per leading input instead of once per block it
+/// is in. A candidate is then tested against each block of the run. The states found are those
+/// of the unmerged level: a block whose frontier misses `P(c, α)` cannot pass the test, since
+/// `c` would then have been found at the level that won the last of `P(c, α)` there.
 fn level_group(
     model: &ShiftRegister,
     scratch: &mut Scratch,
@@ -184,37 +194,25 @@ fn level_group(
 ) -> Frontier {
     let shape = model.shape();
     let wpb = scratch.words_per_block;
+    let runs = merge_runs(shape, group, &mut scratch.merged);
     let first = group[0].0;
-    let blocks: Vec<usize> = (0..shape.n_inputs).map(|a| shape.predecessor(first, a).0).collect();
-    for (next_block, cells) in group {
-        for (a, block) in blocks.iter().enumerate() {
-            let window = shape.predecessor(*next_block, a).1;
-            // The union of the frontier cells' pre masks, and the range of words it touched
-            // (kept in registers: a bit per touched word in memory made every mask a
-            // read-modify-write of one word).
-            let union = &mut scratch.union;
-            let (mut lo, mut hi) = (usize::MAX, 0);
-            for (w, word) in cells.iter().enumerate() {
-                for c in Bits(*word).map(|b| w * 64 + b) {
-                    let (words, masks) = model.pre_masks(c, window);
-                    for (w, m) in words.iter().zip(masks) {
-                        let w = *w as usize;
-                        union[w] |= m;
-                        lo = lo.min(w);
-                        hi = hi.max(w);
-                    }
-                }
-            }
-            if lo > hi {
+    for a in 0..shape.n_inputs {
+        let block = shape.predecessor(first, a).0;
+        for (r, run) in runs.iter().enumerate() {
+            let window = shape.predecessor(run[0].0, a).1;
+            let merged = &scratch.merged[r * wpb..(r + 1) * wpb];
+            let Some((lo, hi)) = union_of_pre_masks(model, merged, window, &mut scratch.union) else {
                 continue;
-            }
-            let skip = settled.block(*block);
+            };
+            let union = &mut scratch.union;
+            let skip = settled.block(block);
             let found = &mut scratch.found[a * wpb..(a + 1) * wpb];
             for w in lo..=hi {
                 let candidates = union[w] & !skip[w] & !found[w] & admissible[window * wpb + w];
                 union[w] = 0;
                 for bit in Bits(candidates) {
-                    if test.joins(*block, w * 64 + bit, window, *next_block) {
+                    if run.iter().any(|(next_block, _)| test.joins(block, w * 64 + bit, window, *next_block))
+                    {
                         found[w] |= 1 << bit;
                     }
                 }
@@ -222,14 +220,64 @@ fn level_group(
         }
     }
     let mut out = Vec::new();
-    for (a, block) in blocks.iter().enumerate() {
+    for a in 0..shape.n_inputs {
         let found = &mut scratch.found[a * wpb..(a + 1) * wpb];
         if found.iter().any(|w| *w != 0) {
-            out.push((*block, found.to_vec()));
+            out.push((shape.predecessor(first, a).0, found.to_vec()));
             found.fill(0);
         }
     }
     out
+}
+
+/// The group's frontier blocks in runs that apply the same window from a predecessor (the
+/// window grows with the block, so a run is contiguous), and each run's cells merged into
+/// `merged` (a block's words per run).
+fn merge_runs<'g>(
+    shape: &Shape,
+    group: &'g [(usize, Vec<u64>)],
+    merged: &mut [u64],
+) -> Vec<&'g [(usize, Vec<u64>)]> {
+    let wpb = shape.words_per_block;
+    let mut runs = Vec::new();
+    let mut rest = group;
+    while let Some((first, _)) = rest.first() {
+        let n =
+            rest.iter().take_while(|(b, _)| b / shape.window_divisor == first / shape.window_divisor).count();
+        let cells = &mut merged[runs.len() * wpb..(runs.len() + 1) * wpb];
+        cells.fill(0);
+        for (_, words) in &rest[..n] {
+            cells.iter_mut().zip(words).for_each(|(c, w)| *c |= w);
+        }
+        runs.push(&rest[..n]);
+        rest = &rest[n..];
+    }
+    runs
+}
+
+/// ORs the pre masks under `window` of the cells in `cells` into `union` (zero on entry, and
+/// zero again outside the returned range of words it touched). The range is kept in registers:
+/// a bit per touched word in memory made every mask a read-modify-write of one word.
+#[inline]
+fn union_of_pre_masks(
+    model: &ShiftRegister,
+    cells: &[u64],
+    window: usize,
+    union: &mut [u64],
+) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (usize::MAX, 0);
+    for (w, word) in cells.iter().enumerate() {
+        for c in Bits(*word).map(|b| w * 64 + b) {
+            let (words, masks) = model.pre_masks(c, window);
+            for (w, m) in words.iter().zip(masks) {
+                let w = *w as usize;
+                union[w] |= m;
+                lo = lo.min(w);
+                hi = hi.max(w);
+            }
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
 }
 
 /// The reach game's pair rules.
