@@ -117,7 +117,7 @@ golden_worlds! {
         ignore = "heavy (two runs of the 8.2-million-state implicit model, about 7 s each in \
                   release, and check --samples 0); run with `cargo test --test golden -- --ignored`";
     arm_log_fine_input_delay_4: "arm-log-fine-input-delay-4" => [ODE, RAPIER, CHECK_GRID],
-        ignore = "heavy (two runs of the 106-million-state implicit model, about a minute each in \
+        ignore = "heavy (two runs of the 106-million-state implicit model, about 55 s each in \
                   release, and check --samples 0); run with `cargo test --test golden -- --ignored`";
     arm_log_fine_fractional_delay: "arm-log-fine-fractional-delay" => [ODE, RAPIER],
         ignore = "heavy (628,849 periods of two inputs each, about 10 s a run in release); run \
