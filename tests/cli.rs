@@ -1122,7 +1122,11 @@ fn time_delay_model_over_the_budget_is_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("exceeds the limit") && err.contains("memory") && err.contains("--memory-budget"),
+        err.contains("exceeds the limit")
+            && err.contains("memory")
+            && err.contains("state.quantizer")
+            && err.contains("delays.input_delay_secs")
+            && err.contains("--memory-budget"),
         "{err}"
     );
 }

@@ -474,7 +474,7 @@ impl<'a> Builder<'a> {
         if bytes > self.params.max_bytes {
             return Err(Error::TooLarge {
                 what: format!(
-                    "the time-delay model's memory (after {} states and {} transitions; coarsen the grid, the inputs or abstraction.delay_level_step, shorten the delays, or raise --memory-budget; bytes)",
+                    "the time-delay model's memory (after {} states and {} transitions; coarsen state.quantizer, input.quantizer or abstraction.delay_level_step, shorten delays.input_delay_secs or delays.state_delay_secs, or raise --memory-budget; bytes)",
                     self.keys.len(),
                     self.post.len()
                 ),

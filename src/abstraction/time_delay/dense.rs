@@ -91,7 +91,7 @@ fn check_budget(b: &Builder<'_>, shape: &Shape) -> Result<()> {
     if bytes > b.params.max_bytes {
         return Err(Error::TooLarge {
             what: format!(
-                "the time-delay model's memory ({n_states} states; coarsen the grid or the inputs, shorten the input delay, or raise --memory-budget; bytes)"
+                "the time-delay model's memory ({n_states} states, cells x inputs^pending; coarsen state.quantizer or input.quantizer, shorten delays.input_delay_secs, predict periods with abstraction.delay_controller = \"predictor\", or raise --memory-budget; bytes)"
             ),
             count: u128::from(bytes),
             limit: u128::from(b.params.max_bytes),
