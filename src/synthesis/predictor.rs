@@ -251,13 +251,13 @@ pub struct Certificate {
     pub failure: Option<(u32, usize, Vec<u32>, PredictionFailure)>,
     /// Whether the exploration stopped at its limit before it was complete (not certified).
     pub truncated: bool,
-    /// The most configurations it explores (`abstraction.delay_certificate_limit`).
+    /// The most configurations it finds, explored or queued (`abstraction.delay_certificate_limit`).
     pub limit: usize,
     /// Wall-clock seconds.
     pub certify_secs: f64,
 }
 
-/// The most configurations [`certify`] explores by default.
+/// The most configurations [`certify`] finds (explored or queued) by default.
 pub const MAX_CONFIGURATIONS: usize = 200_000;
 
 /// The packed key of a configuration: cell, mode, then the pending inputs.
@@ -316,7 +316,7 @@ fn unkey(k: u128, n_pending: usize, n_inputs: usize) -> (u32, usize, Vec<u32>) {
 
 /// Explores, breadth first from the initial configuration (the initial cell, the mode the closed
 /// loop starts in there, the initial pending inputs), the configurations the closed loop can
-/// reach under the predictor's choices, up to `max_configurations`; see the module
+/// reach under the predictor's choices, until it has found `max_configurations`; see the module
 /// documentation. Polls the stop request every 4096 configurations.
 pub fn certify(
     register: &ShiftRegister,
