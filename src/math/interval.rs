@@ -91,6 +91,13 @@ impl Interval {
         self.lo.is_finite() && self.hi.is_finite()
     }
 
+    /// Each end moved out by `fraction` of the width plus `relative · (1 + |self|)`: the slack
+    /// an iteration gives a box so that nearby boxes also lie inside (not a rounding bound).
+    pub fn inflated(self, fraction: f64, relative: f64) -> Interval {
+        let grow = fraction * (self.hi - self.lo) + relative * (1.0 + self.lo.abs().max(self.hi.abs()));
+        Interval::new(self.lo - grow, self.hi + grow)
+    }
+
     /// Whether `other` lies inside `self`.
     pub fn contains(self, other: Interval) -> bool {
         self.lo <= other.lo && other.hi <= self.hi

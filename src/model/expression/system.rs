@@ -156,13 +156,7 @@ impl ExpressionSystem {
         })?;
         // Widened by a fiftieth of its width (and a little more), so that the matrix also holds
         // on the slightly different boxes of validated integration's substeps.
-        let reach: Vec<Interval> = reach
-            .iter()
-            .map(|i| {
-                let grow = 0.02 * (i.hi - i.lo) + 1e-6 * (1.0 + i.lo.abs().max(i.hi.abs()));
-                Interval::new(i.lo - grow, i.hi + grow)
-            })
-            .collect();
+        let reach: Vec<Interval> = reach.iter().map(|i| i.inflated(0.02, 1e-6)).collect();
         let region = BoxN::new(reach.iter().map(|i| i.lo).collect(), reach.iter().map(|i| i.hi).collect());
         let j = self.program.jacobian(&reach, &box_u).map_err(|e| fail(&region, on_reach, e))?;
         let n = self.names.states.len();

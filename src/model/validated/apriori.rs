@@ -26,13 +26,7 @@ pub fn apriori_box<E>(
     };
     let mut e = picard(x0)?;
     for _ in 0..APRIORI_ITERATIONS {
-        let inflated: Vec<Interval> = e
-            .iter()
-            .map(|i| {
-                let grow = 0.1 * (i.hi - i.lo) + 1e-12 * (1.0 + i.lo.abs().max(i.hi.abs()));
-                Interval::new(i.lo - grow, i.hi + grow)
-            })
-            .collect();
+        let inflated: Vec<Interval> = e.iter().map(|i| i.inflated(0.1, 1e-12)).collect();
         let image = picard(&inflated)?;
         if image.iter().any(|i| !i.is_finite()) {
             return Ok(None);
